@@ -1,0 +1,124 @@
+"""Input checks shared by the public API (internal).
+
+Each helper converts its argument to a float64 array or float and raises a
+:class:`~manipquat.exceptions.ManipQuatError` subclass that names the argument
+and what was expected. ``TypeError`` is left to Python for values that are not
+numbers at all only where numpy itself cannot convert them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .exceptions import (
+    InvalidGainError,
+    InvalidQuaternionError,
+    InvalidTimeError,
+    InvalidValueError,
+    ManipQuatError,
+    ShapeError,
+)
+
+FloatArray = NDArray[np.float64]
+
+
+def _to_float_array(x: Any, name: str) -> FloatArray:
+    if isinstance(x, (str, bytes)):
+        raise TypeError(f"{name}: expected an array of numbers, got {type(x).__name__}")
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(name, "an array of real numbers", type(x).__name__, str(exc)) from None
+    return a
+
+
+def finite_array(x: Any, name: str, shape_tail: tuple[int, ...] | None = None) -> FloatArray:
+    """Float64 array of finite values whose trailing dimensions are ``shape_tail``."""
+    a = _to_float_array(x, name)
+    if shape_tail is not None:
+        n = len(shape_tail)
+        if a.ndim < n or a.shape[a.ndim - n :] != shape_tail:
+            tail = ", ".join(str(s) for s in shape_tail)
+            raise ShapeError(name, f"shape (..., {tail})", a.shape)
+    if not np.isfinite(a).all():
+        raise InvalidValueError(
+            f"{name}: expected finite values, got {np.array2string(a, threshold=12)}"
+        )
+    return a
+
+
+def quat(x: Any, name: str = "q", nonzero: bool = True) -> FloatArray:
+    """A finite (..., 4) quaternion array; optionally reject zero quaternions."""
+    a = _to_float_array(x, name)
+    if a.ndim < 1 or a.shape[-1] != 4:
+        raise InvalidQuaternionError(f"{name}: expected shape (..., 4) (w, x, y, z), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise InvalidQuaternionError(f"{name}: quaternion has non-finite components: {a}")
+    if nonzero:
+        n2 = np.einsum("...i,...i->...", a, a)
+        if np.any(n2 < 1e-300):
+            raise InvalidQuaternionError(f"{name}: zero quaternion has no inverse or attitude: {a}")
+    return a
+
+
+def vec3(x: Any, name: str) -> FloatArray:
+    """A finite array of shape (..., 3)."""
+    return finite_array(x, name, (3,))
+
+
+def vec3_exact(x: Any, name: str) -> FloatArray:
+    """A finite array of shape exactly (3,)."""
+    a = _to_float_array(x, name)
+    if a.shape != (3,):
+        raise ShapeError(name, "shape (3,)", a.shape)
+    if not np.isfinite(a).all():
+        raise InvalidValueError(f"{name}: expected finite values, got {a.tolist()}")
+    return a
+
+
+def quat_exact(x: Any, name: str) -> FloatArray:
+    """A finite non-zero quaternion of shape exactly (4,)."""
+    a = quat(x, name)
+    if a.shape != (4,):
+        raise InvalidQuaternionError(f"{name}: expected shape (4,) (w, x, y, z), got {a.shape}")
+    return a
+
+
+def finite_float(x: Any, name: str, exc: type[ManipQuatError] = InvalidValueError) -> float:
+    """A finite real scalar; non-finite values raise ``exc``."""
+    if isinstance(x, (bool, np.bool_)) or isinstance(x, (str, bytes)):
+        raise TypeError(f"{name}: expected a real number, got {type(x).__name__}")
+    if isinstance(x, np.ndarray) and x.size != 1:
+        raise ShapeError(name, "a scalar", x.shape)
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name}: expected a real number, got {type(x).__name__}") from None
+    if not math.isfinite(v):
+        raise exc(f"{name}: expected a finite number, got {v}")
+    return v
+
+
+def time(x: Any, name: str = "t") -> float:
+    """A finite time [s]."""
+    return finite_float(x, name, InvalidTimeError)
+
+
+def positive_time(x: Any, name: str = "dt") -> float:
+    """A finite, strictly positive duration [s]."""
+    v = time(x, name)
+    if not v > 0.0:
+        raise InvalidTimeError(f"{name}: expected a positive duration [s], got {v}")
+    return v
+
+
+def positive_float(x: Any, name: str) -> float:
+    """A finite, strictly positive real number (a gain)."""
+    v = finite_float(x, name, InvalidGainError)
+    if not v > 0.0:
+        raise InvalidGainError(f"{name}: expected {name} > 0 for a stable error equation, got {v}")
+    return v

@@ -1,0 +1,112 @@
+"""Exception and warning classes of manipquat.
+
+Every error the library raises on bad input is a subclass of
+:class:`ManipQuatError`, so ``except manipquat.ManipQuatError`` catches all of
+them. Subclasses also derive from the matching builtin (``ValueError``,
+``FileNotFoundError``, ...) so that generic handlers keep working, and they
+carry the offending value and, where it makes sense, the valid choices.
+
+Warnings derive from :class:`ManipQuatWarning`, so users can silence or
+escalate them with one ``warnings`` filter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+__all__ = [
+    "ConfigError",
+    "FrameNotFoundError",
+    "InvalidGainError",
+    "InvalidJointStateError",
+    "InvalidQuaternionError",
+    "InvalidTimeError",
+    "InvalidValueError",
+    "JointLimitWarning",
+    "ManipQuatError",
+    "ManipQuatWarning",
+    "RobotModelError",
+    "ShapeError",
+    "SingularityWarning",
+]
+
+
+class ManipQuatError(Exception):
+    """Root of every error raised by manipquat."""
+
+
+class ShapeError(ManipQuatError, ValueError):
+    """An array has the wrong shape, dtype or contains non-finite values.
+
+    Attributes:
+        name: name of the argument.
+        expected: the shape that was expected, as text.
+        got: the shape that was received.
+    """
+
+    def __init__(self, name: str, expected: str, got: Any, detail: str = "") -> None:
+        self.name = name
+        self.expected = expected
+        self.got = got
+        msg = f"{name}: expected {expected}, got {got}"
+        if detail:
+            msg += f" ({detail})"
+        super().__init__(msg)
+
+
+class InvalidValueError(ManipQuatError, ValueError):
+    """A number or array that is non-finite or outside its valid range."""
+
+
+class InvalidQuaternionError(ManipQuatError, ValueError):
+    """A quaternion is non-finite, zero, or not of shape (..., 4)."""
+
+
+class InvalidGainError(ManipQuatError, ValueError):
+    """Gains k, l that do not give a stable error equation."""
+
+
+class InvalidTimeError(ManipQuatError, ValueError):
+    """A time or time step that is not finite, not positive, or goes backwards."""
+
+
+class InvalidJointStateError(ManipQuatError, ValueError):
+    """Joint positions or velocities of the wrong length or non-finite."""
+
+
+class RobotModelError(ManipQuatError):
+    """A robot description that cannot be loaded or is not usable."""
+
+
+class FrameNotFoundError(RobotModelError, KeyError):
+    """A frame name that is not in the model; the message lists the frames.
+
+    Attributes:
+        frame: the requested name.
+        choices: the frame names the model has.
+    """
+
+    def __init__(self, frame: str, choices: Sequence[str]) -> None:
+        self.frame = frame
+        self.choices = list(choices)
+        super().__init__(frame)
+
+    def __str__(self) -> str:
+        return f"frame {self.frame!r} is not in the model; frames are: {', '.join(self.choices)}"
+
+
+class ConfigError(ManipQuatError, ValueError):
+    """A configuration file or command-line option that is not valid."""
+
+
+class ManipQuatWarning(UserWarning):
+    """Root of every warning issued by manipquat."""
+
+
+class SingularityWarning(ManipQuatWarning):
+    """The manipulator Jacobian is close to singular (e.g. the wrist near cos β = 0)."""
+
+
+class JointLimitWarning(ManipQuatWarning):
+    """A joint position, velocity or acceleration limit binds."""
