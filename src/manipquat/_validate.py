@@ -90,7 +90,7 @@ def quat_exact(x: Any, name: str) -> FloatArray:
 
 def finite_float(x: Any, name: str, exc: type[ManipQuatError] = InvalidValueError) -> float:
     """A finite real scalar; non-finite values raise ``exc``."""
-    if isinstance(x, (bool, np.bool_)) or isinstance(x, (str, bytes)):
+    if isinstance(x, (bool, np.bool_, str, bytes)):
         raise TypeError(f"{name}: expected a real number, got {type(x).__name__}")
     if isinstance(x, np.ndarray) and x.size != 1:
         raise ShapeError(name, "a scalar", x.shape)

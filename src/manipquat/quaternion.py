@@ -80,6 +80,43 @@ def _mul(p: FloatArray, q: FloatArray) -> FloatArray:
     )
 
 
+def _mul1(p: FloatArray, q: FloatArray) -> FloatArray:
+    """P ∘ q for single quaternions (4,), in plain floats (fast for one pair)."""
+    p0, p1, p2, p3 = p.tolist()
+    q0, q1, q2, q3 = q.tolist()
+    return np.array(
+        (
+            p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3,
+            p0 * q1 + p1 * q0 + p2 * q3 - p3 * q2,
+            p0 * q2 - p1 * q3 + p2 * q0 + p3 * q1,
+            p0 * q3 + p1 * q2 - p2 * q1 + p3 * q0,
+        )
+    )
+
+
+def _matrix1(q: FloatArray) -> FloatArray:
+    """Rotation matrix of a single non-zero quaternion (4,), in plain floats."""
+    w, x, y, z = q.tolist()
+    s = 2.0 / (w * w + x * x + y * y + z * z)
+    xx, yy, zz = s * x * x, s * y * y, s * z * z
+    xy, xz, yz = s * x * y, s * x * z, s * y * z
+    wx, wy, wz = s * w * x, s * w * y, s * w * z
+    return np.array(
+        (
+            (1.0 - yy - zz, xy - wz, xz + wy),
+            (xy + wz, 1.0 - xx - zz, yz - wx),
+            (xz - wy, yz + wx, 1.0 - xx - yy),
+        )
+    )
+
+
+def _cross1(a: FloatArray, b: FloatArray) -> FloatArray:
+    """A × b for single 3-vectors, in plain floats (np.cross costs ~10 µs)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+
+
 def _conj(q: FloatArray) -> FloatArray:
     out = np.array(q, dtype=np.float64, copy=True)
     out[..., 1:] *= -1.0
@@ -241,26 +278,42 @@ def from_matrix(r: Any, atol: float = 1e-6) -> FloatArray:
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.sqrt(np.maximum(1.0 + tr, 0.0)) * 2.0  # 4w
         w0 = np.stack(
-            (0.25 * s, (m[..., 2, 1] - m[..., 1, 2]) / s,
-             (m[..., 0, 2] - m[..., 2, 0]) / s, (m[..., 1, 0] - m[..., 0, 1]) / s),
+            (
+                0.25 * s,
+                (m[..., 2, 1] - m[..., 1, 2]) / s,
+                (m[..., 0, 2] - m[..., 2, 0]) / s,
+                (m[..., 1, 0] - m[..., 0, 1]) / s,
+            ),
             axis=-1,
         )
         s = np.sqrt(np.maximum(1.0 + m00 - m11 - m22, 0.0)) * 2.0  # 4x
         w1 = np.stack(
-            ((m[..., 2, 1] - m[..., 1, 2]) / s, 0.25 * s,
-             (m[..., 0, 1] + m[..., 1, 0]) / s, (m[..., 0, 2] + m[..., 2, 0]) / s),
+            (
+                (m[..., 2, 1] - m[..., 1, 2]) / s,
+                0.25 * s,
+                (m[..., 0, 1] + m[..., 1, 0]) / s,
+                (m[..., 0, 2] + m[..., 2, 0]) / s,
+            ),
             axis=-1,
         )
         s = np.sqrt(np.maximum(1.0 - m00 + m11 - m22, 0.0)) * 2.0  # 4y
         w2 = np.stack(
-            ((m[..., 0, 2] - m[..., 2, 0]) / s, (m[..., 0, 1] + m[..., 1, 0]) / s,
-             0.25 * s, (m[..., 1, 2] + m[..., 2, 1]) / s),
+            (
+                (m[..., 0, 2] - m[..., 2, 0]) / s,
+                (m[..., 0, 1] + m[..., 1, 0]) / s,
+                0.25 * s,
+                (m[..., 1, 2] + m[..., 2, 1]) / s,
+            ),
             axis=-1,
         )
         s = np.sqrt(np.maximum(1.0 - m00 - m11 + m22, 0.0)) * 2.0  # 4z
         w3 = np.stack(
-            ((m[..., 1, 0] - m[..., 0, 1]) / s, (m[..., 0, 2] + m[..., 2, 0]) / s,
-             (m[..., 1, 2] + m[..., 2, 1]) / s, 0.25 * s),
+            (
+                (m[..., 1, 0] - m[..., 0, 1]) / s,
+                (m[..., 0, 2] + m[..., 2, 0]) / s,
+                (m[..., 1, 2] + m[..., 2, 1]) / s,
+                0.25 * s,
+            ),
             axis=-1,
         )
     out = np.where(b0[..., None], w0, out)

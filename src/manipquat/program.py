@@ -1,0 +1,436 @@
+"""Program (desired) motions λ°(t) and the :class:`ProgramState` they return.
+
+A program motion is any object with a method ``at(t) -> ProgramState`` (the
+:class:`ProgramMotion` protocol); users may pass their own. The state holds the
+program orientation λ° (unit, wxyz), the program angular velocity and
+acceleration projected on the program frame Z (``omega_body`` = ω°_Z,
+``eps_body`` = ε°_Z = dω°_Z/dt) and on the inertial frame ξ
+(``omega_inertial`` = ω°_ξ = λ° ∘ ω°_Z ∘ λ̄°, ``eps_inertial`` = ε°_ξ), so that
+2 λ°' = λ° ∘ ω°_Z = ω°_ξ ∘ λ°.
+
+Shipped motions:
+
+* :class:`PlaneEulerTurn`: the paper's program, a rest-to-rest rotation about one
+  axis fixed in both frames (the Euler axis of start -> target).
+* :class:`RotationChain`: λ°(t) = exp(n₁θ₁(t)/2) ∘ … ∘ exp(n_mθ_m(t)/2), each
+  axis fixed in its own intermediate frame; a general motion with a
+  time-varying rotation axis. :func:`precessing_spin` builds a spin about a
+  body axis that precesses about an inertial axis.
+* :class:`ConstantOrientation`: hold one attitude (stabilization).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from . import _validate as v
+from . import quaternion as quat
+from ._validate import FloatArray
+from .exceptions import InvalidValueError
+
+__all__ = [
+    "AngleProfile",
+    "ConstantOrientation",
+    "Linear",
+    "PlaneEulerTurn",
+    "ProgramMotion",
+    "ProgramState",
+    "RotationChain",
+    "Sinusoid",
+    "precessing_spin",
+]
+
+
+def _rotate3(lam: FloatArray, w: FloatArray) -> FloatArray:
+    """vect(λ ∘ w ∘ λ̄) for a unit λ (unchecked)."""
+    return quat._to_matrix(lam) @ w
+
+
+@dataclass(frozen=True)
+class ProgramState:
+    """The program motion at one instant.
+
+    Attributes:
+        lam: program orientation λ° (unit quaternion, wxyz).
+        omega_body: ω°_Z, program angular velocity on the program frame Z [rad/s].
+        eps_body: ε°_Z = dω°_Z/dt [rad/s²].
+        omega_inertial: ω°_ξ = λ°∘ω°_Z∘λ̄° [rad/s]; computed from ``omega_body`` if omitted.
+        eps_inertial: ε°_ξ = dω°_ξ/dt = λ°∘ε°_Z∘λ̄° [rad/s²]; computed if omitted.
+        t: the time [s] the state belongs to (informational).
+
+    Raises:
+        InvalidQuaternionError: ``lam`` is not a finite unit quaternion (tolerance 1e-6).
+        ShapeError, InvalidValueError: vectors not finite of shape (3,).
+    """
+
+    lam: FloatArray
+    omega_body: FloatArray = field(default_factory=lambda: np.zeros(3))
+    eps_body: FloatArray = field(default_factory=lambda: np.zeros(3))
+    omega_inertial: FloatArray | None = None
+    eps_inertial: FloatArray | None = None
+    t: float = math.nan
+
+    def __post_init__(self) -> None:
+        lam = v.quat_exact(self.lam, "ProgramState.lam")
+        quat._check_unit(lam, "ProgramState.lam")
+        lam = lam / math.sqrt(float(lam @ lam))
+        wz = v.vec3_exact(self.omega_body, "ProgramState.omega_body")
+        ez = v.vec3_exact(self.eps_body, "ProgramState.eps_body")
+        r = quat._to_matrix(lam)
+        wx = (
+            r @ wz
+            if self.omega_inertial is None
+            else v.vec3_exact(self.omega_inertial, "ProgramState.omega_inertial")
+        )
+        ex = (
+            r @ ez
+            if self.eps_inertial is None
+            else v.vec3_exact(self.eps_inertial, "ProgramState.eps_inertial")
+        )
+        for name, val in (
+            ("lam", lam),
+            ("omega_body", wz),
+            ("eps_body", ez),
+            ("omega_inertial", wx),
+            ("eps_inertial", ex),
+        ):
+            val = np.array(val, dtype=np.float64)
+            val.setflags(write=False)
+            object.__setattr__(self, name, val)
+
+    @classmethod
+    def _trusted(
+        cls,
+        lam: FloatArray,
+        omega_body: FloatArray,
+        eps_body: FloatArray,
+        omega_inertial: FloatArray,
+        eps_inertial: FloatArray,
+        t: float,
+    ) -> ProgramState:
+        """Build without checks from values the package computed itself (hot path)."""
+        self = object.__new__(cls)
+        d = self.__dict__
+        d["lam"] = lam
+        d["omega_body"] = omega_body
+        d["eps_body"] = eps_body
+        d["omega_inertial"] = omega_inertial
+        d["eps_inertial"] = eps_inertial
+        d["t"] = t
+        return self
+
+    def negated(self) -> ProgramState:
+        """The same program attitude with the other sign of λ° (−λ°); rates unchanged."""
+        assert self.omega_inertial is not None and self.eps_inertial is not None
+        return ProgramState._trusted(
+            -self.lam,
+            self.omega_body,
+            self.eps_body,
+            self.omega_inertial,
+            self.eps_inertial,
+            self.t,
+        )
+
+
+@runtime_checkable
+class ProgramMotion(Protocol):
+    """Anything with ``at(t) -> ProgramState`` is a program motion."""
+
+    def at(self, t: float) -> ProgramState:
+        """The program state at time t [s]."""
+        ...
+
+
+# ---------------------------------------------------------------------------
+# Angle profiles: t -> (θ, θ', θ'')
+# ---------------------------------------------------------------------------
+
+
+class AngleProfile(Protocol):
+    """A scalar angle θ(t) [rad] with its first two derivatives."""
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        """Return (θ, dθ/dt, d²θ/dt²) at t [s]."""
+        ...
+
+
+@dataclass(frozen=True)
+class Linear:
+    """θ(t) = offset + rate·t [rad]."""
+
+    rate: float
+    offset: float = 0.0
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        """Return (θ, θ', θ'')."""
+        return self.offset + self.rate * t, self.rate, 0.0
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """θ(t) = offset + rate·t + amplitude·sin(frequency·t + phase) [rad]."""
+
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+    offset: float = 0.0
+    rate: float = 0.0
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        """Return (θ, θ', θ'')."""
+        a, w = self.amplitude, self.frequency
+        s, c = math.sin(w * t + self.phase), math.cos(w * t + self.phase)
+        return (self.offset + self.rate * t + a * s, self.rate + a * w * c, -a * w * w * s)
+
+
+# ---------------------------------------------------------------------------
+# Motions
+# ---------------------------------------------------------------------------
+
+
+class ConstantOrientation:
+    """Hold the attitude ``lam`` (the stabilization problem: ω° = ε° = 0)."""
+
+    def __init__(self, lam: Any = (1.0, 0.0, 0.0, 0.0)) -> None:
+        q = v.quat_exact(lam, "lam")
+        self._state = ProgramState(lam=q / np.linalg.norm(q))
+
+    def at(self, t: float) -> ProgramState:
+        """The constant state (t is checked, not used)."""
+        v.time(t)
+        return self._state
+
+
+class PlaneEulerTurn:
+    """Rest-to-rest turn about the Euler axis from ``start`` to ``target`` (the paper's program).
+
+    λ°(t) = λ_s ∘ exp(n θ(t)/2), where λ_s∘exp(nΘ/2) = λ_t, n is the unit Euler
+    axis (the same projections in the program frame and, rotated by λ_s, a
+    fixed inertial axis) and Θ ∈ [0, π] the short-way angle. The angle follows
+    the quintic minimum-jerk profile
+
+        θ(t) = Θ s(τ),  s(τ) = 10τ³ − 15τ⁴ + 6τ⁵,  τ = (t − t0)/T ∈ [0, 1],
+
+    which starts and ends with zero rate and acceleration (C² in time; λ°, ω°
+    and ε° are continuous). Its peaks are |θ'|max = (15/8) Θ/T and
+    |θ''|max = (10/√3) Θ/T². With ``max_rate`` and/or ``max_accel`` the
+    duration T is the smallest one that meets every given bound (and at least
+    ``duration``, if given). Before t0 the program rests at ``start``, after
+    t0 + T at ``target``.
+
+    Args:
+        start: start orientation λ_s (quaternion, wxyz; normalized).
+        target: target orientation λ_t (quaternion, wxyz; normalized). Its sign is
+            irrelevant: the short way is taken.
+        duration: T [s]; optional when a limit is given.
+        t0: start time [s].
+        max_rate: bound on |ω°| [rad/s].
+        max_accel: bound on |ε°| [rad/s²].
+    """
+
+    PEAK_RATE = 15.0 / 8.0
+    PEAK_ACCEL = 10.0 / math.sqrt(3.0)
+
+    def __init__(
+        self,
+        start: Any,
+        target: Any,
+        duration: float | None = None,
+        *,
+        t0: float = 0.0,
+        max_rate: float | None = None,
+        max_accel: float | None = None,
+    ) -> None:
+        ls = quat.normalize(v.quat_exact(start, "start"))
+        lt = quat.normalize(v.quat_exact(target, "target"))
+        rel = quat._mul(quat._conj(ls), lt)
+        if rel[0] < 0.0:
+            rel = -rel
+        s = float(np.linalg.norm(rel[1:]))
+        self.angle = 2.0 * math.atan2(s, rel[0])
+        self.axis = rel[1:] / s if s > 0.0 else np.array([1.0, 0.0, 0.0])
+        self.start = ls
+        self.target = quat._mul(ls, rel)
+        self.t0 = v.time(t0, "t0")
+        candidates = []
+        if duration is not None:
+            candidates.append(v.positive_time(duration, "duration"))
+        if max_rate is not None:
+            candidates.append(self.PEAK_RATE * self.angle / v.positive_float(max_rate, "max_rate"))
+        if max_accel is not None:
+            a = v.positive_float(max_accel, "max_accel")
+            candidates.append(math.sqrt(self.PEAK_ACCEL * self.angle / a))
+        if not candidates:
+            raise InvalidValueError(
+                "PlaneEulerTurn: give a duration [s] and/or max_rate [rad/s] / max_accel [rad/s²]"
+            )
+        self.duration = max(max(candidates), 1e-9)
+        self.axis_inertial = _rotate3(ls, self.axis)
+
+    @classmethod
+    def about_axis(
+        cls,
+        axis: Any,
+        angle: float,
+        duration: float | None = None,
+        *,
+        start: Any = (1.0, 0.0, 0.0, 0.0),
+        **kw: Any,
+    ) -> PlaneEulerTurn:
+        """Turn by ``angle`` [rad] about ``axis`` given in INERTIAL projections, from ``start``.
+
+        Angles above π are taken the short way (the attitude is what counts).
+        """
+        ls = quat.normalize(v.quat_exact(start, "start"))
+        turn = quat.from_axis_angle(v.vec3_exact(axis, "axis"), v.finite_float(angle, "angle"))
+        return cls(ls, quat._mul(turn, ls), duration, **kw)
+
+    def profile(self, t: float) -> tuple[float, float, float]:
+        """(θ, θ', θ'') of the quintic profile at t [s]."""
+        tau = (t - self.t0) / self.duration
+        if tau <= 0.0:
+            return 0.0, 0.0, 0.0
+        if tau >= 1.0:
+            return self.angle, 0.0, 0.0
+        th, T = self.angle, self.duration
+        t2 = tau * tau
+        s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
+        ds = 30.0 * t2 * (1.0 - 2.0 * tau + t2)
+        dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2)
+        return th * s, th * ds / T, th * dds / (T * T)
+
+    def at(self, t: float) -> ProgramState:
+        """Program state at t [s] (Eq. 2λ°' = λ°∘ω°_Z with ω°_Z = θ' n)."""
+        t = v.time(t)
+        th, dth, ddth = self.profile(t)
+        half = 0.5 * th
+        step = np.empty(4)
+        step[0] = math.cos(half)
+        step[1:] = self.axis * math.sin(half)
+        lam = quat._mul1(self.start, step)
+        return ProgramState._trusted(
+            lam,
+            self.axis * dth,
+            self.axis * ddth,
+            self.axis_inertial * dth,
+            self.axis_inertial * ddth,
+            t,
+        )
+
+
+class RotationChain:
+    """λ°(t) = λ_c ∘ exp(n₁θ₁/2) ∘ … ∘ exp(n_mθ_m/2), each axis fixed in its own frame.
+
+    With two or more non-parallel, moving factors the angular velocity changes
+    direction in both frames (a time-varying rotation axis). With
+    P_i = q_{i+1} ∘ … ∘ q_m (the tail after factor i) and C_i its rotation matrix,
+
+        ω°_Z = Σ_i C_iᵀ n_i θ_i',
+        ε°_Z = Σ_i (C_iᵀ n_i θ_i'' − w_i × C_iᵀ n_i θ_i'),  w_i = Σ_{j>i} C_jᵀ n_j θ_j'
+
+    (w_i is the body angular velocity of P_i; d/dt (C_iᵀ a) = −w_i × C_iᵀ a).
+
+    Args:
+        axes: m axes n_i (each normalized), the i-th in the frame after factors < i.
+        angles: m angle profiles, callables t -> (θ, θ', θ'').
+        lam_const: constant leading factor λ_c (wxyz, normalized).
+    """
+
+    def __init__(
+        self,
+        axes: Sequence[Any],
+        angles: Sequence[Callable[[float], tuple[float, float, float]]],
+        lam_const: Any = (1.0, 0.0, 0.0, 0.0),
+    ) -> None:
+        if len(axes) != len(angles) or len(axes) == 0:
+            raise InvalidValueError(
+                f"RotationChain: need as many axes as angle profiles (>= 1), got "
+                f"{len(axes)} axes and {len(angles)} profiles"
+            )
+        ax = [v.vec3_exact(a, f"axes[{i}]") for i, a in enumerate(axes)]
+        for i, a in enumerate(ax):
+            n = float(np.linalg.norm(a))
+            if n < 1e-12:
+                raise InvalidValueError(f"axes[{i}]: a rotation axis must be non-zero")
+            ax[i] = a / n
+        for i, f in enumerate(angles):
+            if not callable(f):
+                raise TypeError(f"angles[{i}]: expected a callable t -> (θ, θ', θ''), got {f!r}")
+        self.axes = ax
+        self.angles = list(angles)
+        self.lam_const = quat.normalize(v.quat_exact(lam_const, "lam_const"))
+
+    def at(self, t: float) -> ProgramState:
+        """Program state at t [s]."""
+        t = v.time(t)
+        lam = self.lam_const.copy()
+        wz = np.zeros(3)
+        ez = np.zeros(3)
+        vals = []
+        for f in self.angles:
+            th, dth, ddth = (float(x) for x in f(t))
+            if not (math.isfinite(th) and math.isfinite(dth) and math.isfinite(ddth)):
+                raise InvalidValueError(
+                    f"RotationChain: angle profile gave non-finite values at t={t}"
+                )
+            vals.append((th, dth, ddth))
+        factors = []
+        for n, (th, _, _) in zip(self.axes, vals, strict=True):
+            sh = math.sin(0.5 * th)
+            q = np.array((math.cos(0.5 * th), n[0] * sh, n[1] * sh, n[2] * sh))
+            factors.append(q)
+            lam = quat._mul1(lam, q)
+        # Backward recursion over the tail P_i = q_{i+1} ... q_m.
+        tail = np.eye(3)  # C_i for the current i (starts with the empty tail)
+        w_tail = np.zeros(3)
+        for i in range(len(factors) - 1, -1, -1):
+            n_b = tail.T @ self.axes[i]
+            _, dth, ddth = vals[i]
+            ez += n_b * ddth - quat._cross1(w_tail, n_b) * dth
+            wz += n_b * dth
+            w_tail = wz.copy()
+            tail = quat._matrix1(factors[i]) @ tail
+        lam = lam / math.sqrt(float(lam @ lam))
+        r = quat._matrix1(lam)
+        return ProgramState._trusted(lam, wz, ez, r @ wz, r @ ez, t)
+
+
+def precessing_spin(
+    spin_rate: float = 1.0,
+    precession_rate: float = 0.4,
+    cone_angle: float = 0.5,
+    *,
+    precession_axis: Any = (0.0, 0.0, 1.0),
+    spin_axis: Any = (0.0, 0.0, 1.0),
+    tilt_axis: Any = (1.0, 0.0, 0.0),
+    lam_const: Any = (1.0, 0.0, 0.0, 0.0),
+) -> RotationChain:
+    """A spin about a body axis that itself precesses about an inertial axis.
+
+    λ°(t) = λ_c ∘ exp(a ψ/2) ∘ exp(b β/2) ∘ exp(e φ/2) with ψ = precession_rate·t,
+    a constant cone angle β about ``tilt_axis`` and φ = spin_rate·t. The
+    rotation axis of the program moves in both frames.
+
+    Args:
+        spin_rate: φ' [rad/s].
+        precession_rate: ψ' [rad/s].
+        cone_angle: β [rad], the angle between spin axis and precession axis.
+        precession_axis: a, inertial axis of the precession (normalized).
+        spin_axis: e, body axis of the spin (normalized).
+        tilt_axis: b, axis of the constant tilt β (normalized).
+        lam_const: leading constant orientation.
+    """
+    return RotationChain(
+        [precession_axis, tilt_axis, spin_axis],
+        [
+            Linear(v.finite_float(precession_rate, "precession_rate")),
+            Linear(0.0, v.finite_float(cone_angle, "cone_angle")),
+            Linear(v.finite_float(spin_rate, "spin_rate")),
+        ],
+        lam_const=lam_const,
+    )
