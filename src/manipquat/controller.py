@@ -404,6 +404,59 @@ class OrientationController:
         k4 = self._rhs(t + h, y0 + h * k3, eps)
         return y0 + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
+    # ------------------------------------------- interface used by simulate()
+
+    #: Number of integrated controller states (|λ|, ω0) exposed to simulators.
+    n_states = 2
+
+    def initial_states(self) -> FloatArray:
+        """The integrated states at reset: (|λ|, ω0) = (1, 0)."""
+        return np.array([1.0, 0.0])
+
+    def evaluate(
+        self, t: float, lam: FloatArray, omega: FloatArray, states: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Pure law at (t, λ⁺, ω, (|λ|, ω0)): returns (ε, d/dt (|λ|, ω0)).
+
+        Unchecked: for simulators that integrate the controller's states
+        together with the plant (call :meth:`reset` first for the sign).
+        """
+        ten = float(states[0])
+        w0 = float(states[1])
+        out = self._law(self.program_state(t), lam, omega, ten, w0, self.k, self.l)
+        return out.eps, np.array((0.5 * w0 * ten, out.omega0_rate))
+
+    def current_states(self) -> FloatArray:
+        """(|λ|, ω0) now."""
+        st = self.state
+        return np.array([st.tensor, st.omega0])
+
+    def set_states(self, t: float, states: FloatArray, lam: FloatArray) -> None:
+        """Overwrite the state (used by a simulator at the end of a continuous run)."""
+        self._state = ControllerState(
+            t=float(t),
+            tensor=float(states[0]),
+            omega0=float(states[1]),
+            sign=self.sign,
+            lam=np.array(lam, dtype=float),
+        )
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description of the law and its initial error (for SimResult.meta)."""
+        mu0, dmu0 = self.initial_error
+
+        def g(x: Gain) -> Any:
+            return float(x) if isinstance(x, float) else np.asarray(x, dtype=float).tolist()
+
+        return {
+            "law": "chelnokov-" + self.frame,
+            "k": g(self.k),
+            "l": g(self.l),
+            "sign": self.sign,
+            "mu0": mu0.tolist(),
+            "dmu0": dmu0.tolist(),
+        }
+
     # ------------------------------------------------------------ prediction
 
     def predicted_error(self, t: Any) -> FloatArray:

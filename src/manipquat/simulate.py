@@ -49,7 +49,6 @@ from . import quaternion as quat
 from ._validate import FloatArray
 from .controller import OrientationController
 from .exceptions import ConfigError, InvalidJointStateError, ManipQuatError
-from .laws import LawOutput
 from .response import error_response
 
 __all__ = ["ManipulatorPlant", "Plant", "RigidBody", "SimResult", "simulate"]
@@ -416,11 +415,13 @@ def simulate(
     Returns:
         SimResult with N = round(duration/dt) + 1 samples.
     """
-    if not isinstance(controller, OrientationController):
-        raise TypeError(
-            "controller: expected a manipquat.OrientationController, got "
-            f"{type(controller).__name__}"
-        )
+    for attr in ("frame", "reset", "update", "evaluate", "initial_states", "program_state"):
+        if not hasattr(controller, attr):
+            raise TypeError(
+                "controller: expected a manipquat.OrientationController (or an object with "
+                f"frame, reset, update, evaluate, initial_states, program_state); "
+                f"{type(controller).__name__} has no {attr!r}"
+            )
     pl = _as_plant(plant)
     T = v.positive_time(duration, "duration")
     h = v.positive_time(dt, "dt")
@@ -451,9 +452,8 @@ def simulate(
     frame = controller.frame
     om_law = meas.omega_body if frame == "body" else meas.omega_inertial
     controller.reset(t0f, meas.lam, om_law)
-    mu0, dmu0 = controller.initial_error
-    k, l = controller.k, controller.l
-    law = controller._law
+    chel = isinstance(controller, OrientationController)
+    ns = len(controller.initial_states())
 
     N = n_steps + 1
     rec: dict[str, Any] = {
@@ -492,68 +492,58 @@ def simulate(
         return mm, lam_m, om, dq_est
 
     gyro = sensor == "gyro"
-    ny = pl.nq + pl.nv + 2 + (4 if gyro else 0)
+    nx = pl.nq + pl.nv
+    ny = nx + ns + (4 if gyro else 0)
 
-    def unpack(y: FloatArray) -> tuple[FloatArray, FloatArray, float, float, FloatArray | None]:
-        i = pl.nq + pl.nv
+    def unpack(y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None]:
         return (
             y[: pl.nq],
-            y[pl.nq : i],
-            float(y[i]),
-            float(y[i + 1]),
-            y[i + 2 : i + 6] if gyro else None,
+            y[pl.nq : nx],
+            y[nx : nx + ns],
+            y[nx + ns : nx + ns + 4] if gyro else None,
         )
+
+    def ten_w0(states: FloatArray) -> tuple[float, float]:
+        if chel:
+            return float(states[0]), float(states[1])
+        return math.nan, math.nan
 
     def rhs(
         t: float, y: FloatArray
-    ) -> tuple[FloatArray, LawOutput, FloatArray, FloatArray, Measurement, FloatArray]:
-        qq, dd, ten, w0, lsd = unpack(y)
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, Measurement, FloatArray]:
+        qq, dd, states, lsd = unpack(y)
         mm, lam_m, om, dq_est = sense(qq, dd, lsd)
-        ps = controller.program_state(t)
-        out = law(ps, lam_m, om, ten, w0, k, l)
-        ddq_raw, _ = pl.accelerations(qq, dd, out.eps, frame, mm, dq_est)
+        eps, srate = controller.evaluate(t, lam_m, om, states)
+        ddq_raw, _ = pl.accelerations(qq, dd, eps, frame, mm, dq_est)
         ddq, flags = pl.apply_limits(qq, dd, ddq_raw)
         dy = np.empty(ny)
-        i = pl.nq + pl.nv
         dy[: pl.nq] = pl.qdot(qq, dd)
-        dy[pl.nq : i] = ddq
-        dy[i] = 0.5 * w0 * ten
-        dy[i + 1] = out.omega0_rate
+        dy[pl.nq : nx] = ddq
+        dy[nx : nx + ns] = srate
         if gyro:
             assert lsd is not None
-            dy[i + 2 : i + 6] = 0.5 * quat._mul(lsd, quat._pure(mm.omega_body))
-        return dy, out, ddq, flags, mm, lam_m
-
-    y = np.empty(ny)
-    y[: pl.nq] = q
-    y[pl.nq : pl.nq + pl.nv] = dq
-    y[pl.nq + pl.nv] = 1.0
-    y[pl.nq + pl.nv + 1] = 0.0
-    if gyro:
-        y[pl.nq + pl.nv + 2 :] = meas.lam
+            dy[nx + ns :] = 0.5 * quat._mul1(lsd, quat._pure(mm.omega_body))
+        return dy, np.asarray(eps, dtype=float), ddq, flags, mm, om
 
     def record(
         i: int,
         t: float,
-        yy: FloatArray,
-        out: LawOutput,
+        x: FloatArray,
+        eps: FloatArray,
         ddq: FloatArray,
         flags: FloatArray,
         mm: Measurement,
-        lam_m: FloatArray,
         om: FloatArray,
-        ten: float,
-        w0: float,
+        states: FloatArray,
     ) -> None:
-        rec["q"][i] = yy[: pl.nq]
-        rec["dq"][i] = yy[pl.nq : pl.nq + pl.nv]
+        rec["q"][i] = x[: pl.nq]
+        rec["dq"][i] = x[pl.nq : nx]
         rec["ddq"][i] = ddq
-        rec["lam"][i] = lam_m
+        rec["lam"][i] = mm.lam  # the true orientation (a strapdown estimate is internal)
         rec["lam_prog"][i] = controller.program_state(t).lam
         rec["omega"][i] = om
-        rec["eps"][i] = out.eps
-        rec["tensor"][i] = ten
-        rec["omega0"][i] = w0
+        rec["eps"][i] = eps
+        rec["tensor"][i], rec["omega0"][i] = ten_w0(states)
         rec["singularity"][i] = mm.singularity
         rec["limit_flags"][i] = flags > 0.5
 
@@ -563,23 +553,18 @@ def simulate(
 
     report_every = max(1, n_steps // 100)
     if mode == "continuous":
-        for i in range(n_steps):
+        y = np.empty(ny)
+        y[: pl.nq] = q
+        y[pl.nq : nx] = dq
+        y[nx : nx + ns] = controller.initial_states()
+        if gyro:
+            y[nx + ns :] = meas.lam
+        for i in range(n_steps + 1):
             t = t0f + i * h
-            k1, out, ddq, flags, mm, lam_m = rhs(t, y)
-            _, _, ten, w0, _ = unpack(y)
-            record(
-                i,
-                t,
-                y,
-                out,
-                ddq,
-                flags,
-                mm,
-                mm.lam,
-                mm.omega_body if frame == "body" else mm.omega_inertial,
-                ten,
-                w0,
-            )
+            k1, eps, ddq, flags, mm, om = rhs(t, y)
+            record(i, t, y, eps, ddq, flags, mm, om, unpack(y)[2])
+            if i == n_steps:
+                break
             k2 = rhs(t + 0.5 * h, y + 0.5 * h * k1)[0]
             k3 = rhs(t + 0.5 * h, y + 0.5 * h * k2)[0]
             k4 = rhs(t + h, y + h * k3)[0]
@@ -587,34 +572,14 @@ def simulate(
             check(y, t + h)
             if progress is not None and i % report_every == 0:
                 progress(i / n_steps)
-        t = t0f + n_steps * h
-        _, out, ddq, flags, mm, lam_m = rhs(t, y)
-        _, _, ten, w0, _ = unpack(y)
-        record(
-            n_steps,
-            t,
-            y,
-            out,
-            ddq,
-            flags,
-            mm,
-            mm.lam,
-            mm.omega_body if frame == "body" else mm.omega_inertial,
-            ten,
-            w0,
-        )
-        # leave the controller in the final state of the continuous loop
-        controller._state = type(controller.state)(
-            t=t, tensor=ten, omega0=w0, sign=controller.sign, lam=lam_m
-        )
+        if hasattr(controller, "set_states"):  # leave the controller in the final state
+            controller.set_states(t0f + n_steps * h, unpack(y)[2], rec["lam"][-1])
     else:
-        nx = pl.nq + pl.nv
-        x = y[:nx].copy()
+        x = np.concatenate((q, dq))
         cdt = ratio * h
         ddq_hold = np.zeros(pl.nv)
-        flags = np.zeros(3)
-        out = LawOutput(np.zeros(3), 0.0, 0.0)
-        lam_sd = meas.lam.copy()
+        eps = np.zeros(3)
+        states_rec = controller.current_states()
 
         def prhs(xx: FloatArray, a: FloatArray) -> tuple[FloatArray, FloatArray]:
             qq, dd = xx[: pl.nq], xx[pl.nq :]
@@ -624,38 +589,25 @@ def simulate(
             dx[pl.nq :] = aa
             return dx, fl
 
-        mm = meas
-        lam_m = meas.lam
-        om = om_law
-        ten_rec, w0_rec = 1.0, 0.0
-        for i in range(n_steps):
+        lam_sd = meas.lam.copy() if gyro else None
+        for i in range(n_steps + 1):
             t = t0f + i * h
             qq, dd = x[: pl.nq], x[pl.nq :]
-            mm, lam_m, om, dq_est = sense(qq, dd, lam_sd if gyro else None)
-            if i % ratio == 0:
-                st = controller.state
-                eps = controller.update(t, None if gyro else lam_m, om, cdt)
+            mm, lam_m, om, dq_est = sense(qq, dd, lam_sd)
+            if i % ratio == 0 and i < n_steps:
+                states_rec = controller.current_states()  # the states at the tick, held
+                eps = np.asarray(
+                    controller.update(t, None if gyro else lam_m, om, cdt), dtype=float
+                )
                 if gyro:
                     lam_sd = controller.state.lam
-                out = LawOutput(eps, 0.0, 0.0)
-                ten_rec, w0_rec = st.tensor, st.omega0  # the states at the tick, held
-                a_raw, _ = pl.accelerations(qq, dd, eps, frame, mm, dq_est)
-                ddq_hold = a_raw
-            lam_m = mm.lam  # record the true orientation (the strapdown estimate is internal)
+                ddq_hold, _ = pl.accelerations(qq, dd, eps, frame, mm, dq_est)
+            if i == n_steps:
+                _, flags = prhs(x, ddq_hold)
+                record(i, t, x, eps, ddq_hold, flags, mm, om, controller.current_states())
+                break
             k1, flags = prhs(x, ddq_hold)
-            record(
-                i,
-                t,
-                np.concatenate((x, [0.0, 0.0])),
-                out,
-                k1[pl.nq :],
-                flags,
-                mm,
-                lam_m,
-                om,
-                ten_rec,
-                w0_rec,
-            )
+            record(i, t, x, eps, k1[pl.nq :], flags, mm, om, states_rec)
             k2 = prhs(x + 0.5 * h * k1, ddq_hold)[0]
             k3 = prhs(x + 0.5 * h * k2, ddq_hold)[0]
             k4 = prhs(x + h * k3, ddq_hold)[0]
@@ -663,23 +615,6 @@ def simulate(
             check(x, t + h)
             if progress is not None and i % report_every == 0:
                 progress(i / n_steps)
-        t = t0f + n_steps * h
-        qq, dd = x[: pl.nq], x[pl.nq :]
-        mm, lam_m, om, _ = sense(qq, dd, lam_sd if gyro else None)
-        st = controller.state
-        record(
-            n_steps,
-            t,
-            np.concatenate((x, [0.0, 0.0])),
-            out,
-            ddq_hold,
-            flags,
-            mm,
-            mm.lam,
-            om,
-            st.tensor,
-            st.omega0,
-        )
     if progress is not None:
         progress(1.0)
 
@@ -687,18 +622,15 @@ def simulate(
     lp = rec["lam_prog"]
     mu = quat._mul(lam_full, quat._conj(lp))
     mu_body = quat._mul(quat._conj(lp), lam_full)
-    meta = {
+    meta: dict[str, Any] = {
         "frame": frame,
-        "k": _gain_meta(k),
-        "l": _gain_meta(l),
         "dt": h,
         "duration": T,
         "mode": mode,
         "control_dt": ratio * h,
         "sensor": sensor,
         "plant": getattr(pl, "name", type(pl).__name__),
-        "sign": controller.sign,
-        "mu0": mu0.tolist(),
-        "dmu0": dmu0.tolist(),
     }
+    if hasattr(controller, "describe"):
+        meta.update(controller.describe())
     return SimResult(mu=mu, mu_body=mu_body, meta=meta, **rec)
