@@ -24,11 +24,15 @@ __all__ = [
     "InvalidTimeError",
     "InvalidValueError",
     "JointLimitWarning",
+    "JointNotFoundError",
     "ManipQuatError",
     "ManipQuatWarning",
+    "RobotFileNotFoundError",
     "RobotModelError",
     "ShapeError",
+    "SingularConfigurationError",
     "SingularityWarning",
+    "UnknownRobotError",
 ]
 
 
@@ -110,3 +114,66 @@ class SingularityWarning(ManipQuatWarning):
 
 class JointLimitWarning(ManipQuatWarning):
     """A joint position, velocity or acceleration limit binds."""
+
+
+class SingularConfigurationError(ManipQuatError, ValueError):
+    """A configuration at which a formula is undefined (the wrist at cos β = 0).
+
+    Attributes:
+        measure: the singularity measure that was too small (e.g. |cos β|).
+        threshold: the smallest accepted value.
+    """
+
+    def __init__(self, message: str, measure: float, threshold: float) -> None:
+        self.measure = measure
+        self.threshold = threshold
+        super().__init__(message)
+
+
+class RobotFileNotFoundError(RobotModelError, FileNotFoundError):
+    """A robot description file (URDF) that does not exist.
+
+    Attributes:
+        path: the path that was looked up.
+    """
+
+    def __init__(self, path: str, detail: str = "") -> None:
+        self.path = path
+        msg = f"robot description not found: {path!r}"
+        if detail:
+            msg += f" ({detail})"
+        super().__init__(msg)
+
+
+class JointNotFoundError(RobotModelError, KeyError):
+    """A joint name that is not in the model; the message lists the joints.
+
+    Attributes:
+        joint: the requested name.
+        choices: the joint names the model has.
+    """
+
+    def __init__(self, joint: str, choices: Sequence[str]) -> None:
+        self.joint = joint
+        self.choices = list(choices)
+        super().__init__(joint)
+
+    def __str__(self) -> str:
+        return f"joint {self.joint!r} is not in the model; joints are: {', '.join(self.choices)}"
+
+
+class UnknownRobotError(RobotModelError, KeyError):
+    """A robot name that manipquat does not know; the message lists the choices.
+
+    Attributes:
+        robot: the requested name.
+        choices: the names that are available.
+    """
+
+    def __init__(self, robot: str, choices: Sequence[str]) -> None:
+        self.robot = robot
+        self.choices = list(choices)
+        super().__init__(robot)
+
+    def __str__(self) -> str:
+        return f"unknown robot {self.robot!r}; available robots are: {', '.join(self.choices)}"

@@ -1,0 +1,1 @@
+../../../urdf/wrist3r.urdf
