@@ -30,7 +30,7 @@ def _ref_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 @given(quats, quats)
 def test_mul_matches_vector_form(p, q):
-    """mul equals the scalar/vector form of the Hamilton product."""
+    """Mul equals the scalar/vector form of the Hamilton product."""
     np.testing.assert_allclose(Q.mul(p, q), _ref_mul(p, q), atol=1e-12)
 
 
@@ -69,7 +69,7 @@ def test_inverse(q):
 
 
 def test_broadcasting():
-    """mul broadcasts (N,1,4) with (M,4) to (N,M,4) and equals the loop."""
+    """Mul broadcasts (N,1,4) with (M,4) to (N,M,4) and equals the loop."""
     rng = np.random.default_rng(1)
     p = rng.normal(size=(5, 1, 4))
     q = rng.normal(size=(3, 4))
@@ -201,6 +201,6 @@ def test_from_matrix_rejects_non_rotations():
 @settings(max_examples=50)
 @given(arrays(np.float64, (3, 4), elements=finite))
 def test_vect_scal_pure(q):
-    """q = scal(q) + pure(vect(q))."""
+    """Q = scal(q) + pure(vect(q))."""
     rebuilt = Q.pure(Q.vect(q)) + np.stack([Q.scal(q), *np.zeros((3, 3))], axis=-1)
     np.testing.assert_array_equal(rebuilt, q)
