@@ -33,6 +33,7 @@ __all__ = [
     "SingularConfigurationError",
     "SingularityWarning",
     "UnknownRobotError",
+    "VisualizationError",
 ]
 
 
@@ -177,3 +178,7 @@ class UnknownRobotError(RobotModelError, KeyError):
 
     def __str__(self) -> str:
         return f"unknown robot {self.robot!r}; available robots are: {', '.join(self.choices)}"
+
+
+class VisualizationError(ManipQuatError, RuntimeError):
+    """The 3-D viewer or a figure cannot be made (meshcat/matplotlib missing, server failed)."""

@@ -1,0 +1,49 @@
+"""Every script in examples/ runs to completion as written (short options keep this fast)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+CASES = {
+    "rigid_body_strapdown.py": ["--duration", "1.0"],
+    "wrist_meshcat.py": ["--duration", "1.0", "--no-browser", "--out-dir", "{tmp}"],
+    "ur5_and_wrist.py": ["--duration", "0.5"],
+    "control_loop_1khz.py": ["--duration", "1.0"],
+    "compare_pinocchio_analytic.py": ["--samples", "50"],
+}
+
+
+def test_every_example_is_listed():
+    """Each script of examples/ is exercised here and indexed in examples/README.md."""
+    scripts = sorted(p.name for p in EXAMPLES.glob("*.py"))
+    assert scripts == sorted(CASES)
+    index = (EXAMPLES / "README.md").read_text(encoding="utf-8")
+    for s in scripts:
+        assert s in index
+
+
+@pytest.mark.parametrize("script", sorted(CASES))
+def test_example_runs(script, tmp_path):
+    """The example exits 0 from another working directory, without a display or a TTY."""
+    args = [a.replace("{tmp}", str(tmp_path)) for a in CASES[script]]
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    r = subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args],
+        cwd=tmp_path,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.strip()
+    if script == "wrist_meshcat.py":
+        assert (tmp_path / "wrist.html").stat().st_size > 500_000

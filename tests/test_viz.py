@@ -1,0 +1,186 @@
+"""meshcat scene, HTML replay and the live server's life cycle (no browser needed)."""
+
+from __future__ import annotations
+
+import base64
+import math
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from manipquat import demos, viz
+from manipquat import quaternion as quat
+
+umsgpack = pytest.importorskip("umsgpack")
+
+
+def animation_tracks(window) -> dict[str, dict[str, list]]:
+    """{node path: {track name: key values}} of the window's recorded animation."""
+    data = umsgpack.unpackb(window._animation)
+    out: dict[str, dict[str, list]] = {}
+    for a in data["animations"]:
+        out[a["path"]] = {t["name"]: [k["value"] for k in t["keys"]] for t in a["clip"]["tracks"]}
+        out[a["path"]]["_times"] = [k["time"] for k in a["clip"]["tracks"][0]["keys"]]
+        out[a["path"]]["_fps"] = a["clip"]["fps"]
+    return out
+
+
+def xyzw_to_wxyz(v) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    return np.concatenate((v[..., 3:], v[..., :3]), axis=-1)
+
+
+@pytest.mark.parametrize("robot", ["wrist", "ur5-wrist", "rigid-body"])
+def test_replay_triads_follow_the_run(robot):
+    """The replay's key frame i is the sample at t0 + i/fps (real time), the actual triad shows
+    the run's true orientation λ⁺ (from the robot's displayed forward kinematics, compared with
+    the recorded λ⁺ up to sign) and the program triad shows λ°.
+    """
+    run, _, plant = demos.run_demo(robot, duration=1.0)
+    scene, window = viz.offline_scene(plant)
+    fps = 20.0
+    scene.play(run, fps, play=False)
+    tracks = animation_tracks(window)
+    actual = tracks["/meshcat/manipquat/actual"]
+    program = tracks["/meshcat/manipquat/program"]
+    n = math.floor(1.0 * fps) + 1
+    assert actual["_fps"] == fps and actual["_times"] == list(range(n))
+    idx = scene.frame_indices(run, fps)
+    np.testing.assert_allclose(run.t[idx] - run.t[0], np.arange(n) / fps, atol=0.6e-3)
+    for name, ref in (("actual", run.lam[idx]), ("program", run.lam_prog[idx])):
+        got = xyzw_to_wxyz((actual if name == "actual" else program)[".quaternion"])
+        d = np.minimum(np.abs(got - ref).max(axis=1), np.abs(got + ref).max(axis=1))
+        assert d.max() < 1e-9, name
+    # both triads share the end-link origin
+    np.testing.assert_allclose(actual[".position"], program[".position"], atol=1e-12)
+    # the trail's newest sphere sits on the actual z-axis tip
+    tip0 = np.asarray(tracks["/meshcat/manipquat/trail/0"][".position"])
+    rot = quat.to_matrix(xyzw_to_wxyz(actual[".quaternion"]))
+    np.testing.assert_allclose(
+        tip0, np.asarray(actual[".position"]) + scene.axis_length * rot[:, :, 2], atol=1e-9
+    )
+
+
+def test_html_export_is_standalone_and_autoplays(tmp_path):
+    """The exported page inlines the viewer, rebuilds the scene from base64 commands with the
+    animation last, and starts playback on the window's load event.
+    """
+    run, _, plant = demos.run_demo("wrist", duration=0.5)
+    p = viz.export_html(run, plant, tmp_path / "w.html")
+    text = p.read_text(encoding="utf-8")
+    assert "http://" not in text.split("<script>")[0]  # nothing fetched from a server
+    cmds = re.findall(r'^"([A-Za-z0-9+/=]+)"', text, flags=re.M)
+    assert len(cmds) > 10
+    types = [umsgpack.unpackb(base64.b64decode(c))["type"] for c in cmds]
+    assert types[-1] == "set_animation" and types.count("set_animation") == 1
+    assert 'addEventListener("load"' in text and "viewer.animator.play()" in text
+
+
+def test_meshcat_is_not_imported_by_the_package():
+    """Importing manipquat, manipquat.viz and manipquat.plots imports neither meshcat nor matplotlib."""
+    code = (
+        "import sys, manipquat, manipquat.viz, manipquat.plots, manipquat.cli; "
+        "print('meshcat' in sys.modules, 'matplotlib' in sys.modules)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.stdout.split() == ["False", "False"], r.stderr
+
+
+def port_open(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(0.5)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def listeners(port: int) -> set[str]:
+    """Local addresses (hex, as in /proc/net/tcp*) listening on ``port``."""
+    found = set()
+    for f in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if not os.path.exists(f):
+            continue
+        with open(f) as fh:
+            for line in fh.readlines()[1:]:
+                parts = line.split()
+                addr, p = parts[1].rsplit(":", 1)
+                if int(p, 16) == port and parts[3] == "0A":  # LISTEN
+                    found.add(addr)
+    return found
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(") ", 1)[1][0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def wait_gone(pid: int, ports, timeout: float = 10.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if not pid_alive(pid) and not any(port_open(p) for p in ports):
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_live_viewer_shows_frames_and_leaves_nothing_behind():
+    """A live viewer displays a few frames; both ports listen on 127.0.0.1 only; after stop()
+    the server process is gone and both ports are closed.
+    """
+    run, _, plant = demos.run_demo("wrist", duration=0.3)
+    with viz.MeshcatServer() as srv:
+        scene = viz.Scene(srv.visualizer(), plant)
+        for k in (0, 100, 200, 300):
+            scene.show(run.q[k], run.lam[k], run.lam_prog[k])
+        scene.play(run)
+        pid, ports = srv.pid, srv.ports
+        assert srv.web_url.startswith("http://127.0.0.1:")
+        for port in ports:
+            assert port_open(port)
+            if os.path.exists("/proc/net/tcp"):
+                assert listeners(port) == {"0100007F"}, f"port {port} not bound to 127.0.0.1 only"
+    assert not srv.running
+    assert wait_gone(pid, ports, timeout=5.0)
+
+
+CHILD = textwrap.dedent(
+    """
+    import sys, time
+    from manipquat import viz
+    srv = viz.MeshcatServer().start()
+    scene = viz.Scene(srv.visualizer(), None)
+    scene.show([1.0, 0.0, 0.0, 0.0])
+    print(srv.pid, *srv.ports, flush=True)
+    time.sleep(120)
+    """
+)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_no_orphan_server_after_parent_is_killed(sig):
+    """A script that started a viewer is killed (SIGTERM: the handler stops the server; SIGKILL:
+    the server notices its parent is gone): the server process exits and its ports close.
+    """
+    p = subprocess.Popen([sys.executable, "-c", CHILD], stdout=subprocess.PIPE, text=True)
+    try:
+        line = p.stdout.readline()
+        pid, *ports = (int(x) for x in line.split())
+        assert pid_alive(pid) and all(port_open(q) for q in ports)
+        p.send_signal(sig)
+        p.wait(timeout=20)
+        if sig == signal.SIGTERM:
+            assert p.returncode == -signal.SIGTERM  # still dies by SIGTERM, as it would have
+        assert wait_gone(pid, ports, timeout=10.0)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
