@@ -185,3 +185,12 @@ def test_progress_bar_only_for_long_runs():
     for f in (0.1, 0.5, 1.0):
         bar2(f)
     assert s2.getvalue().count("\n") == 1 and "\r" not in s2.getvalue()
+
+
+def test_compare_is_delegated_to_its_module(capsys):
+    """`manipquat compare` reaches manipquat.compare.main: its --help works, bad options exit 2."""
+    from manipquat.cli import main
+
+    assert main(["compare", "--help"]) == 0
+    assert "--quick" in capsys.readouterr().out
+    assert main(["compare", "--no-such-option"]) == 2

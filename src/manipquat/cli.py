@@ -32,7 +32,14 @@ examples:
   manipquat simulate run.toml                    a run described in a TOML or JSON file
   manipquat check                                Pinocchio vs the analytic wrist (3.7)-(3.11)
   manipquat plot panda.npz -o panda.png
+  manipquat compare --quick                      Chelnokov vs the laws people use instead
 """
+
+#: Sub-commands implemented by a library module's own ``main(argv) -> int``:
+#: name -> (module, one-line help).
+_DELEGATED: dict[str, tuple[str, str]] = {
+    "compare": ("manipquat.compare", "benchmark Chelnokov's law against the usual laws"),
+}
 
 _CONFIG_HELP = """\
 config file (TOML, or JSON with the same keys); every key is optional:
@@ -439,14 +446,20 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("run", metavar="RUN.npz")
     pl.add_argument("-o", "--output", metavar="FILE.png", help="default: RUN.png")
     pl.set_defaults(func=_cmd_plot)
+
+    for name, (_mod, help_text) in _DELEGATED.items():
+        sub.add_parser(name, help=help_text, add_help=False)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``manipquat`` command; returns the exit status."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args and args[0] in _DELEGATED:
+        return _delegate(args[0], args[1:])
     parser = _parser()
     try:
-        a = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+        a = parser.parse_args(args)
     except SystemExit as exc:
         return int(exc.code) if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     if a.command is None:
@@ -454,6 +467,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(a.func(a))
+    except ManipQuatError as exc:
+        print(f"manipquat: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("manipquat: interrupted", file=sys.stderr)
+        return 130
+
+
+def _delegate(name: str, args: list[str]) -> int:
+    """Run a sub-command whose parser lives in its own module (same error contract)."""
+    import importlib
+
+    mod = importlib.import_module(_DELEGATED[name][0])
+    try:
+        return int(mod.main(args))
+    except SystemExit as exc:
+        return int(exc.code) if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     except ManipQuatError as exc:
         print(f"manipquat: error: {_one_line(exc)}", file=sys.stderr)
         return 2
