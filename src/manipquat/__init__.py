@@ -34,9 +34,12 @@ from .response import (
     gains_from_settling_time,
     settling_time,
 )
+from .sensors import ActuatorModel, Disturbance, SensorModel
 from .simulate import RigidBody, SimResult, simulate
 
 __all__ = [
+    "ActuatorModel",
+    "Disturbance",
     "ConstantOrientation",
     "ControllerState",
     "EndLinkState",
@@ -50,6 +53,7 @@ __all__ = [
     "ProgramState",
     "RigidBody",
     "RotationChain",
+    "SensorModel",
     "SimResult",
     "__version__",
     "error_response",

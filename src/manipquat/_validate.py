@@ -3,7 +3,9 @@
 Each helper converts its argument to a float64 array or float and raises a
 :class:`~manipquat.exceptions.ManipQuatError` subclass that names the argument
 and what was expected. ``TypeError`` is left to Python for values that are not
-numbers at all only where numpy itself cannot convert them.
+numbers at all only where numpy itself cannot convert them. numpy arrays of
+other dtypes (complex, bool, string, object, datetime) are refused with a
+:class:`~manipquat.exceptions.ShapeError` instead of being cast silently.
 """
 
 from __future__ import annotations
@@ -26,9 +28,14 @@ from .exceptions import (
 FloatArray = NDArray[np.float64]
 
 
+_REAL_KINDS = "fiu"  # numpy dtype kinds accepted as real numbers (float, signed, unsigned)
+
+
 def _to_float_array(x: Any, name: str) -> FloatArray:
     if isinstance(x, (str, bytes)):
         raise TypeError(f"{name}: expected an array of numbers, got {type(x).__name__}")
+    if isinstance(x, (np.ndarray, np.generic)) and x.dtype.kind not in _REAL_KINDS:
+        raise ShapeError(name, "real numbers (a float or integer dtype)", f"dtype {x.dtype}")
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -59,10 +66,18 @@ def quat(x: Any, name: str = "q", nonzero: bool = True) -> FloatArray:
     if not np.isfinite(a).all():
         raise InvalidQuaternionError(f"{name}: quaternion has non-finite components: {a}")
     if nonzero:
-        n2 = np.einsum("...i,...i->...", a, a)
+        with np.errstate(over="ignore"):
+            n2 = np.einsum("...i,...i->...", a, a)
         if np.any(n2 < 1e-300):
             raise InvalidQuaternionError(f"{name}: zero quaternion has no inverse or attitude: {a}")
+        if np.any(n2 > _QUAT_NORM2_MAX):
+            raise InvalidQuaternionError(
+                f"{name}: quaternion too large to normalize (|q| must be < 1e150): {a}"
+            )
     return a
+
+
+_QUAT_NORM2_MAX = 1e300  # |q|² above this overflows products and normalization
 
 
 def vec3(x: Any, name: str) -> FloatArray:
@@ -81,10 +96,24 @@ def vec3_exact(x: Any, name: str) -> FloatArray:
 
 
 def quat_exact(x: Any, name: str) -> FloatArray:
-    """A finite non-zero quaternion of shape exactly (4,)."""
-    a = quat(x, name)
+    """A finite non-zero quaternion of shape exactly (4,) with |q| < 1e150 (hot path)."""
+    a = _to_float_array(x, name)
     if a.shape != (4,):
         raise InvalidQuaternionError(f"{name}: expected shape (4,) (w, x, y, z), got {a.shape}")
+    w, x1, y, z = a.tolist()
+    n2 = w * w + x1 * x1 + y * y + z * z  # Python floats: inf/nan without warnings
+    if not math.isfinite(n2):
+        if not np.isfinite(a).all():
+            raise InvalidQuaternionError(f"{name}: quaternion has non-finite components: {a}")
+        raise InvalidQuaternionError(
+            f"{name}: quaternion too large to normalize (|q| must be < 1e150): {a}"
+        )
+    if n2 < 1e-300:
+        raise InvalidQuaternionError(f"{name}: zero quaternion has no inverse or attitude: {a}")
+    if n2 > _QUAT_NORM2_MAX:
+        raise InvalidQuaternionError(
+            f"{name}: quaternion too large to normalize (|q| must be < 1e150): {a}"
+        )
     return a
 
 

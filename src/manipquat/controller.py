@@ -26,7 +26,9 @@ rule ``"scal"`` takes scal(μ0) >= 0. The measured λ⁺ is kept sign-continuous
 
 from __future__ import annotations
 
+import logging
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -35,34 +37,76 @@ import numpy as np
 from . import _validate as v
 from . import quaternion as quat
 from ._validate import FloatArray
-from .exceptions import ConfigError, InvalidTimeError, InvalidValueError, ManipQuatError
+from .exceptions import (
+    ConfigError,
+    InvalidQuaternionError,
+    InvalidTimeError,
+    InvalidValueError,
+    ManipQuatError,
+    ShapeError,
+)
 from .laws import Gain, LawOutput, _body_frame, _inertial_frame
 from .program import ProgramMotion, ProgramState
 from .response import error_response, validate_gains
+from .sensors import BadMeasurementError, MeasurementGate
 
-__all__ = ["ControllerState", "OrientationController", "choose_sign", "initial_error"]
+__all__ = [
+    "ControllerHealth",
+    "ControllerState",
+    "OrientationController",
+    "choose_sign",
+    "initial_error",
+]
+
+_log = logging.getLogger(__name__)
+
+
+def _scalar_part(g: Gain) -> float:
+    return float(g) if isinstance(g, float) else float(np.asarray(g).ravel()[0])
+
 
 Frame = Literal["body", "inertial"]
 
 
 def initial_error(
-    frame: Frame, lam: FloatArray, omega: FloatArray, ps: ProgramState
+    frame: Frame,
+    lam: FloatArray,
+    omega: FloatArray,
+    ps: ProgramState,
+    tensor: float = 1.0,
+    omega0: float = 0.0,
 ) -> tuple[FloatArray, FloatArray]:
-    """The law's error quaternion and its rate at reset (|λ| = 1, ω0 = 0).
+    """The law's error quaternion and its rate from the state (λ⁺, ω, |λ|, ω0).
 
-    Body law: μ0 = λ⁺∘λ̄°, μ0' = ½ λ⁺∘(ω_vX − ω°_Z)∘λ̄° (from (1.13)).
-    Inertial law: μ*0 = λ̄°∘λ⁺, μ*0' = ½ λ̄°∘(ω_vξ − ω°_ξ)∘λ⁺ (from (1.15)).
+    With λ = |λ|λ⁺ and the whole rate quaternion ω0 + δω_v:
+    body law μ = λ∘λ̄°, μ' = ½ λ∘(ω0 + ω_vX − ω°_Z)∘λ̄° (1.13);
+    inertial law μ* = λ̄°∘λ, μ*' = ½ λ̄°∘(ω0 + ω_vξ − ω°_ξ)∘λ (1.15).
+    At reset |λ| = 1 and ω0 = 0.
     """
+    lam_f = tensor * lam
     if frame == "body":
         d = quat._pure(omega - ps.omega_body)
-        mu0 = quat._mul(lam, quat._conj(ps.lam))
-        dmu0 = 0.5 * quat._mul(quat._mul(lam, d), quat._conj(ps.lam))
+        d[0] = omega0
+        mu0 = quat._mul(lam_f, quat._conj(ps.lam))
+        dmu0 = 0.5 * quat._mul(quat._mul(lam_f, d), quat._conj(ps.lam))
     else:
-        assert ps.omega_inertial is not None
+        if ps.omega_inertial is None:  # pragma: no cover - ProgramState fills it
+            raise ManipQuatError("program state without omega_inertial")
         d = quat._pure(omega - ps.omega_inertial)
-        mu0 = quat._mul(quat._conj(ps.lam), lam)
-        dmu0 = 0.5 * quat._mul(quat._mul(quat._conj(ps.lam), d), lam)
+        d[0] = omega0
+        mu0 = quat._mul(quat._conj(ps.lam), lam_f)
+        dmu0 = 0.5 * quat._mul(quat._mul(quat._conj(ps.lam), d), lam_f)
     return mu0, dmu0
+
+
+def _shaped(x: Any, shape: tuple[int, ...], name: str, exc: type[ManipQuatError]) -> FloatArray:
+    """Float64 array of exactly ``shape`` (values may be non-finite: the gate screens them)."""
+    a = v._to_float_array(x, name)
+    if a.shape != shape:
+        if exc is ShapeError:
+            raise ShapeError(name, f"shape {shape}", a.shape)
+        raise exc(f"{name}: expected shape {shape}, got {a.shape}")
+    return a
 
 
 def choose_sign(
@@ -115,6 +159,45 @@ class ControllerState:
     lam: FloatArray
 
 
+@dataclass(frozen=True)
+class ControllerHealth:
+    """What the controller knows about its own health (see ``docs/robustness.md``).
+
+    Attributes:
+        t: time of the last update [s].
+        deviation: |μ(t) − μ_pred(t)|, the measured error quaternion (μ for the
+            body law, μ* for the inertial law, with λ = |λ|λ⁺) against the closed
+            form of (2.2)/(2.3) from the last anchor (reset, recovery, or the end of
+            a saturated or held stretch). ≈ 0 while the designed linear error
+            dynamics hold; alarm on it.
+        tensor: |λ| now; min_tensor: its minimum since reset (EQUATIONS.md §4.2).
+        omega0: ω0 [1/s].
+        k_eff: effective damping gain ω0 + k/2 [1/s] (Remark 7; scalar part of k).
+        l_eff: effective stiffness gain l/|λ| [1/s²] (Remark 7; scalar part of l).
+        saturated: the last command was scaled down to ``eps_limit``.
+        rejected: the last measurement was rejected (tolerant mode).
+        n_saturated, n_rejected, n_recoveries: counts since reset.
+        consecutive_rejected: rejections in a row now.
+        linear: the designed linear error dynamics held over the last step (no
+            saturation, no rejected sample, no recovery).
+    """
+
+    t: float
+    deviation: float
+    tensor: float
+    min_tensor: float
+    omega0: float
+    k_eff: float
+    l_eff: float
+    saturated: bool
+    rejected: bool
+    n_saturated: int
+    n_rejected: int
+    n_recoveries: int
+    consecutive_rejected: int
+    linear: bool
+
+
 class OrientationController:
     """Chelnokov's orientation controller (kinematic problem: the output is ε).
 
@@ -132,6 +215,25 @@ class OrientationController:
             (state the non-normalized λ itself, 2λ' = λ∘(ω0 + ω_vX): algorithm
             (3.4)–(3.6); strapdown mode only).
         sign_rule: ``"predicted"`` or ``"scal"`` (module docs).
+        eps_limit: optional bound on |ε| [rad/s²]. A larger command is scaled down
+            (direction kept, not clipped per component) and flagged; the error
+            dynamics are then not the designed ones (``health.linear`` is False).
+        on_bad_measurement: ``"raise"`` (default: an invalid measurement raises and
+            leaves the state unchanged) or ``"hold"`` (tolerant: a non-finite sample, or
+            one that jumps from the controller's own prediction by more than the
+            ``gate`` bounds, is replaced by the prediction and counted; more than
+            ``gate.max_consecutive`` in a row raise :class:`BadMeasurementError`).
+            Wrong shapes and types always raise.
+        gate: the :class:`~manipquat.sensors.MeasurementGate` of the tolerant mode.
+        recovery: ``"reset"`` (default) or ``"off"``. When ω0 < −``omega0_limit``,
+            |λ| < ``tensor_min`` or the law's output is non-finite (the −ω0²/2 runaway
+            when the plant does not follow, EQUATIONS.md §4–5), the controller
+            re-initializes |λ| = 1, ω0 = 0 and the program sign from the current
+            error at the next update, which restores the linear error law from that
+            instant, and counts it. ``"off"`` raises instead of producing a
+            non-finite command.
+        omega0_limit: runaway threshold [1/s]; default 10 (k/2 + √(l/2)).
+        tensor_min: runaway threshold on |λ|, in (0, 1); default 1e-3.
 
     Example:
         >>> ctrl = OrientationController(program, k=4.0, l=8.0)
@@ -148,6 +250,12 @@ class OrientationController:
         mode: Literal["measured", "strapdown"] = "measured",
         state: Literal["tensor", "quaternion"] = "tensor",
         sign_rule: Literal["predicted", "scal"] = "predicted",
+        eps_limit: float | None = None,
+        on_bad_measurement: Literal["raise", "hold"] = "raise",
+        gate: MeasurementGate | None = None,
+        recovery: Literal["reset", "off"] = "reset",
+        omega0_limit: float | None = None,
+        tensor_min: float = 1e-3,
     ) -> None:
         if not callable(getattr(program, "at", None)):
             raise TypeError(
@@ -184,6 +292,34 @@ class OrientationController:
         self._t0 = math.nan
         self._mu0: FloatArray | None = None
         self._dmu0: FloatArray | None = None
+        # ---- robustness (issue 5); every check below is a float comparison when off
+        self.eps_limit = (
+            None if eps_limit is None else v.positive_float(eps_limit, "eps_limit [rad/s²]")
+        )
+        if on_bad_measurement not in ("raise", "hold"):
+            raise ConfigError(
+                f"on_bad_measurement: expected 'raise' or 'hold', got {on_bad_measurement!r}"
+            )
+        self.on_bad_measurement = on_bad_measurement
+        if gate is not None and not isinstance(gate, MeasurementGate):
+            raise ConfigError(
+                f"gate: expected a MeasurementGate or None, got {type(gate).__name__}"
+            )
+        self.gate = gate if gate is not None else MeasurementGate()
+        if recovery not in ("reset", "off"):
+            raise ConfigError(f"recovery: expected 'reset' or 'off', got {recovery!r}")
+        self.recovery = recovery
+        ks, ls = _scalar_part(self.k), _scalar_part(self.l)
+        self.omega0_limit = (
+            10.0 * (0.5 * ks + math.sqrt(0.5 * ls))
+            if omega0_limit is None
+            else v.positive_float(omega0_limit, "omega0_limit [1/s]")
+        )
+        tmin = v.finite_float(tensor_min, "tensor_min", ConfigError)
+        if not 0.0 < tmin < 1.0:
+            raise ConfigError(f"tensor_min: expected a value in (0, 1), got {tmin}")
+        self.tensor_min = tmin
+        self._clear_monitor()
 
     # ------------------------------------------------------------------ state
 
@@ -240,6 +376,8 @@ class OrientationController:
     def reset(self, t0: Any, lam: Any, omega: Any = None) -> None:
         """Start (or restart) at t0 with |λ| = 1, ω0 = 0 and choose the program sign once.
 
+        Also clears the monitoring counters (saturations, rejections, recoveries).
+
         Args:
             t0: start time [s].
             lam: orientation λ⁺(t0) (wxyz, normalized here).
@@ -250,6 +388,12 @@ class OrientationController:
         lam_a = v.quat_exact(lam, "lam")
         lam_u = lam_a / math.sqrt(float(lam_a @ lam_a))
         om = None if omega is None else v.vec3_exact(omega, "omega")
+        self._reinit(t0f, lam_u, om)
+        self._clear_monitor()
+        self._t_last = t0f
+
+    def _reinit(self, t0f: float, lam_u: FloatArray, om: FloatArray | None) -> None:
+        """|λ| = 1, ω0 = 0 and a fresh sign at t0f (reset and recovery)."""
         ps = self.program.at(t0f)
         if not isinstance(ps, ProgramState):
             raise TypeError(
@@ -263,10 +407,30 @@ class OrientationController:
             else (ps_s.omega_body if self.frame == "body" else np.asarray(ps_s.omega_inertial))
         )
         self._mu0, self._dmu0 = initial_error(self.frame, lam_u, om0, ps_s)
+        self._anchor = (t0f, self._mu0, self._dmu0)
         self._state = ControllerState(t=t0f, tensor=1.0, omega0=0.0, sign=s, lam=lam_u)
         self._lam_full = lam_u.copy() if self.state_form == "quaternion" else None
         self._t0 = t0f
         self._last = None
+        self._y_last: FloatArray | None = None
+        self._pending: str | None = None
+
+    def _clear_monitor(self) -> None:
+        self.n_saturated = 0
+        self.n_rejected = 0
+        self.n_recoveries = 0
+        self.consecutive_rejected = 0
+        self.last_saturated = False
+        self.last_rejected = False
+        self.last_recovered = False
+        self.min_tensor = 1.0
+        #: (t, kind, detail) of the last 1000 recoveries and rejections since reset.
+        self.events: deque[tuple[float, str, str]] = deque(maxlen=1000)
+        self._t_last = -math.inf
+        self._pending = None
+        self._y_last = None
+        self._hin: tuple[float, FloatArray, float, ProgramState] | None = None
+        self._was_off = False  # previous step was saturated or held: re-anchor when clean
 
     # ---------------------------------------------------------------- update
 
@@ -274,21 +438,30 @@ class OrientationController:
         """Command ε at time t and advance the controller states to t + dt.
 
         Args:
-            t: time of the sample [s]; must not go backwards.
+            t: time of the sample [s]; must not go backwards (it may differ from the
+                previous t + dt, e.g. with a jittery loop).
             lam: measured orientation λ⁺ (wxyz), or ``None`` in strapdown mode.
             omega: measured angular velocity in the law's frame [rad/s], (3,).
             dt: time until the next update [s], > 0.
 
         Returns:
-            ε, the commanded angular acceleration (3,) in the law's frame [rad/s²].
+            ε, the commanded angular acceleration (3,) in the law's frame [rad/s²],
+            with |ε| <= ``eps_limit`` if set.
 
         Raises:
             InvalidTimeError, InvalidQuaternionError, ShapeError, InvalidValueError:
-                the call is rejected and the state is left unchanged.
+                the call is rejected and the state is left unchanged (in tolerant
+                mode only for wrong shapes, types and times).
+            BadMeasurementError: tolerant mode, too many rejected samples in a row.
         """
         tf = v.time(t, "t")
         dtf = v.positive_time(dt, "dt")
-        om = v.vec3_exact(omega, "omega")
+        hold = self.on_bad_measurement == "hold"
+        if hold:
+            om = _shaped(omega, (3,), "omega", ShapeError)
+            lam_in = None if lam is None else _shaped(lam, (4,), "lam", InvalidQuaternionError)
+        else:
+            om = v.vec3_exact(omega, "omega")
         if self.mode == "strapdown":
             if lam is not None and self._state is None:
                 lam_u = quat.normalize(v.quat_exact(lam, "lam"))
@@ -302,15 +475,28 @@ class OrientationController:
         else:
             if lam is None:
                 raise InvalidValueError("lam: a measured orientation is required in measured mode")
-            lam_a = v.quat_exact(lam, "lam")
-            lam_u = lam_a / math.sqrt(float(lam_a @ lam_a))
+            if hold:
+                lam_u = lam_in  # type: ignore[assignment]  # screened below
+            else:
+                lam_a = v.quat_exact(lam, "lam")
+                lam_u = lam_a / math.sqrt(float(lam_a @ lam_a))
+        if tf < self._t_last - 1e-9 * max(1.0, abs(self._t_last)):
+            raise InvalidTimeError(
+                f"t: time went backwards: t = {tf} after the previous sample at {self._t_last}"
+            )
+        rejected = False
+        if hold:
+            lam_u, om, rejected = self._screen(tf, lam_u, om)
         if self._state is None:
             self.reset(tf, lam_u, om)
         st = self.state
-        if tf < st.t - 1e-9 * max(1.0, abs(st.t)):
-            raise InvalidTimeError(f"t: time went backwards: t = {tf} after state time {st.t}")
         if self.mode == "measured" and float(lam_u @ st.lam) < 0.0:
             lam_u = -lam_u  # keep λ⁺ sign-continuous
+        recovered = False
+        if self._pending is not None:
+            self._recover(tf, lam_u, om, self._pending)
+            st = self.state
+            recovered = True
         ps = self.program_state(tf)
         if self.state_form == "quaternion":
             assert self._lam_full is not None
@@ -321,15 +507,39 @@ class OrientationController:
             ten = st.tensor
         out = self._law(ps, lam_u, om, ten, st.omega0, self.k, self.l)
         if not (np.isfinite(out.eps).all() and math.isfinite(out.omega0_rate)):
-            raise InvalidValueError(
-                f"law gave a non-finite command at t = {tf} (|λ| = {ten}, ω0 = {st.omega0})"
-            )
+            if self.recovery == "off" or recovered:
+                raise InvalidValueError(
+                    f"law gave a non-finite command at t = {tf} (|λ| = {ten}, ω0 = {st.omega0})"
+                )
+            self._recover(tf, lam_u, om, "non-finite law output")
+            st, recovered = self.state, True
+            ps = self.program_state(tf)
+            ten = st.tensor
+            if self.state_form == "quaternion":
+                lam_u = self.state.lam
+            out = self._law(ps, lam_u, om, ten, st.omega0, self.k, self.l)
+        saturated = False
+        if self.eps_limit is not None:
+            n = math.sqrt(float(out.eps @ out.eps))
+            if n > self.eps_limit:
+                # 1 − 2⁻⁴⁸: the scaled norm never rounds above the limit
+                out = out._replace(eps=out.eps * (self.eps_limit / n * (1.0 - 2.0**-48)))
+                saturated = True
         y = self._step(tf, dtf, lam_u, om, ten, st.omega0, out)
         lam_n = y[:4]
         ten_n = math.sqrt(float(lam_n @ lam_n)) if self.state_form == "quaternion" else y[7]
         w0_n = float(y[8])
         if not (np.isfinite(y).all() and ten_n > 0.0):
-            raise InvalidValueError(f"controller state became non-finite or |λ| <= 0 at t = {tf}")
+            if self.recovery == "off":
+                raise InvalidValueError(
+                    f"controller state became non-finite or |λ| <= 0 at t = {tf}"
+                )
+            # the hold ran into the finite-time blow-up: restart at the next sample
+            self._pending = "non-finite state"
+            y = self._step(tf, dtf, lam_u, om, 1.0, 0.0, out._replace(omega0_rate=0.0))
+            lam_n, ten_n, w0_n = y[:4], 1.0, 0.0
+        elif self.recovery == "reset" and (w0_n < -self.omega0_limit or ten_n < self.tensor_min):
+            self._pending = f"runaway (ω0 = {w0_n:.4g}, |λ| = {ten_n:.4g})"
         if self.state_form == "quaternion":
             self._lam_full = lam_n.copy()
             lam_keep = lam_n / ten_n
@@ -337,11 +547,136 @@ class OrientationController:
             lam_keep = lam_n / math.sqrt(float(lam_n @ lam_n))
         else:
             lam_keep = lam_u
+        # monitoring: plain float work only
+        off = saturated or rejected
+        if self._was_off and not off and not recovered:
+            self._anchor_here(tf, lam_u, om, ten, st.omega0, ps)
+        self._was_off = off
+        self.last_saturated = saturated
+        self.last_rejected = rejected
+        self.last_recovered = recovered
+        if saturated:
+            self.n_saturated += 1
+        if ten < self.min_tensor:
+            self.min_tensor = ten
+        self._hin = (tf, lam_u, ten, ps)
+        self._y_last = y
+        self._t_last = tf
         self._state = ControllerState(
             t=tf + dtf, tensor=float(ten_n), omega0=w0_n, sign=st.sign, lam=lam_keep
         )
         self._last = out
         return np.array(out.eps)
+
+    def _screen(
+        self, tf: float, lam: FloatArray | None, om: FloatArray
+    ) -> tuple[FloatArray, FloatArray, bool]:
+        """Tolerant mode: screen (λ⁺, ω) against the prediction of the last step."""
+        y = self._y_last
+        lam_pred = om_pred = None
+        if y is not None:
+            lp = y[:4]
+            lam_pred = lp / math.sqrt(float(lp @ lp))
+            om_pred = y[4:7]
+        ok, lam_ok, reason = self.gate.check(
+            lam if self.mode == "measured" else None, om, lam_pred, om_pred
+        )
+        if ok:
+            self.consecutive_rejected = 0
+            return (lam_ok if lam_ok is not None else lam), om, False  # type: ignore[return-value]
+        if lam_pred is None or om_pred is None:
+            raise BadMeasurementError(
+                f"measurement at t = {tf} rejected ({reason}) and there is no good state to "
+                "hold yet: the first sample must be valid",
+                1,
+                self.gate.max_consecutive,
+            )
+        if self.consecutive_rejected + 1 > self.gate.max_consecutive:
+            raise BadMeasurementError(
+                f"{self.consecutive_rejected + 1} measurements in a row rejected (last at t = "
+                f"{tf}: {reason}); the limit is gate.max_consecutive = "
+                f"{self.gate.max_consecutive}",
+                self.consecutive_rejected + 1,
+                self.gate.max_consecutive,
+            )
+        self.consecutive_rejected += 1
+        self.n_rejected += 1
+        self.events.append((tf, "rejected", reason))
+        if self.consecutive_rejected == 1:
+            _log.info("measurement rejected at t = %.6g s: %s (holding)", tf, reason)
+        return lam_pred, np.array(om_pred), True
+
+    def _recover(self, tf: float, lam_u: FloatArray, om: FloatArray, reason: str) -> None:
+        """Re-initialize |λ| = 1, ω0 = 0 (and the sign) from the current error, and log it."""
+        self._reinit(tf, lam_u, om)
+        self.n_recoveries += 1
+        self.events.append((tf, "recovery", reason))
+        _log.warning("controller recovery at t = %.6g s: %s", tf, reason)
+
+    def _anchor_here(
+        self, t: float, lam_u: FloatArray, om: FloatArray, ten: float, w0: float, ps: ProgramState
+    ) -> None:
+        self._anchor = (t, *initial_error(self.frame, lam_u, om, ps, ten, w0))
+
+    # ------------------------------------------------------------ monitoring
+
+    def needs_recovery(self, states: Any) -> str | None:
+        """Runaway test on integrated states (|λ|, ω0) (for simulators); a reason or ``None``."""
+        if self.recovery == "off":
+            return None
+        ten, w0 = float(states[0]), float(states[1])
+        if not (math.isfinite(ten) and math.isfinite(w0)):
+            return "non-finite state"
+        if w0 < -self.omega0_limit or ten < self.tensor_min:
+            return f"runaway (ω0 = {w0:.4g}, |λ| = {ten:.4g})"
+        return None
+
+    def recover(self, t: Any, lam: Any, omega: Any, reason: str = "requested") -> FloatArray:
+        """Re-initialize from the measurement (λ⁺, ω) at t; returns the new states (1, 0).
+
+        Used by simulators that integrate the states themselves; counts as a recovery.
+        """
+        tf = v.time(t, "t")
+        lam_a = v.quat_exact(lam, "lam")
+        om = v.vec3_exact(omega, "omega")
+        self._recover(tf, lam_a / math.sqrt(float(lam_a @ lam_a)), om, reason)
+        self.last_recovered = True
+        return self.initial_states()
+
+    @property
+    def health(self) -> ControllerHealth:
+        """The monitoring figures after the last update (computed on access)."""
+        st = self.state
+        dev = math.nan
+        if self._hin is not None:
+            t, lam_u, ten, ps = self._hin
+            ta, ma, dma = self._anchor
+            lam_f = ten * lam_u
+            mu = (
+                quat._mul1(lam_f, quat._conj(ps.lam))
+                if self.frame == "body"
+                else quat._mul1(quat._conj(ps.lam), lam_f)
+            )
+            side = "left" if self.frame == "body" else "right"
+            pred = error_response(ma, dma, self.k, self.l, np.array([t - ta]), side=side).mu[0]
+            dev = float(np.linalg.norm(mu - pred))
+        ks, ls = _scalar_part(self.k), _scalar_part(self.l)
+        return ControllerHealth(
+            t=self._t_last,
+            deviation=dev,
+            tensor=st.tensor,
+            min_tensor=min(self.min_tensor, st.tensor),
+            omega0=st.omega0,
+            k_eff=st.omega0 + 0.5 * ks,
+            l_eff=ls / st.tensor,
+            saturated=self.last_saturated,
+            rejected=self.last_rejected,
+            n_saturated=self.n_saturated,
+            n_rejected=self.n_rejected,
+            n_recoveries=self.n_recoveries,
+            consecutive_rejected=self.consecutive_rejected,
+            linear=not (self.last_saturated or self.last_rejected or self.last_recovered),
+        )
 
     def _rhs(self, t: float, y: FloatArray, eps_hold: FloatArray) -> FloatArray:
         """Predicted closed loop during one hold: y = (λ, ω, |λ|, ω0)."""
@@ -424,7 +759,12 @@ class OrientationController:
         ten = float(states[0])
         w0 = float(states[1])
         out = self._law(self.program_state(t), lam, omega, ten, w0, self.k, self.l)
-        return out.eps, np.array((0.5 * w0 * ten, out.omega0_rate))
+        eps = out.eps
+        if self.eps_limit is not None:
+            n = math.sqrt(float(eps @ eps))
+            if n > self.eps_limit:
+                eps = eps * (self.eps_limit / n * (1.0 - 2.0**-48))
+        return eps, np.array((0.5 * w0 * ten, out.omega0_rate))
 
     def current_states(self) -> FloatArray:
         """(|λ|, ω0) now."""
@@ -455,6 +795,9 @@ class OrientationController:
             "sign": self.sign,
             "mu0": mu0.tolist(),
             "dmu0": dmu0.tolist(),
+            "eps_limit": self.eps_limit,
+            "on_bad_measurement": self.on_bad_measurement,
+            "recovery": self.recovery,
         }
 
     # ------------------------------------------------------------ prediction

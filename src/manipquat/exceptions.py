@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from typing import Any
 
 __all__ = [
+    "BadMeasurementError",
     "ConfigError",
     "FrameNotFoundError",
     "InvalidGainError",
@@ -62,6 +63,20 @@ class ShapeError(ManipQuatError, ValueError):
 
 class InvalidValueError(ManipQuatError, ValueError):
     """A number or array that is non-finite or outside its valid range."""
+
+
+class BadMeasurementError(InvalidValueError):
+    """Too many consecutive measurements were rejected (or one was, in strict mode).
+
+    Attributes:
+        count: number of consecutive rejections when it was raised.
+        limit: the allowed number of consecutive rejections.
+    """
+
+    def __init__(self, message: str, count: int = 0, limit: int = 0) -> None:
+        self.count = count
+        self.limit = limit
+        super().__init__(message)
 
 
 class InvalidQuaternionError(ManipQuatError, ValueError):

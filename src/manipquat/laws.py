@@ -112,11 +112,17 @@ def body_frame(
 
     Returns:
         LawOutput with ε_vX [rad/s²] in the body frame.
+
+    Raises:
+        InvalidValueError: non-finite inputs, |λ| <= 0, or a state so large that the
+            output overflows.
     """
     ps = _check_program(program_state)
     lam_u, om, ten, w0 = _check_state(lam, omega, tensor, omega0)
     kk, ll = validate_gains(k, l, side="left")
-    return _body_frame(ps, lam_u, om, ten, w0, kk, ll)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _body_frame(ps, lam_u, om, ten, w0, kk, ll)
+    return _check_output(out, om, ten, w0)
 
 
 def _body_frame(
@@ -176,11 +182,17 @@ def inertial_frame(
 
     Returns:
         LawOutput with ε_vξ [rad/s²] in the inertial frame.
+
+    Raises:
+        InvalidValueError: non-finite inputs, |λ| <= 0, or a state so large that the
+            output overflows.
     """
     ps = _check_program(program_state)
     lam_u, om, ten, w0 = _check_state(lam, omega, tensor, omega0)
     kk, ll = validate_gains(k, l, side="right")
-    return _inertial_frame(ps, lam_u, om, ten, w0, kk, ll)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _inertial_frame(ps, lam_u, om, ten, w0, kk, ll)
+    return _check_output(out, om, ten, w0)
 
 
 def _inertial_frame(
@@ -206,6 +218,16 @@ def _inertial_frame(
     w0_rate = 0.5 * (dw2 - w0 * w0) - corr[0]
     eps = ps.eps_inertial - w0 * dw - _cross(dw, ps.omega_inertial) - corr[1:]
     return LawOutput(eps, float(w0_rate), 0.5 * w0 * ten)
+
+
+def _check_output(out: LawOutput, om: FloatArray, ten: float, w0: float) -> LawOutput:
+    if not (np.isfinite(out.eps).all() and math.isfinite(out.omega0_rate)):
+        raise InvalidValueError(
+            f"law output is not finite: the state is outside the representable range "
+            f"(|omega| = {float(np.max(np.abs(om))):.3g} rad/s, tensor = {ten:.3g}, "
+            f"omega0 = {w0:.3g} 1/s); expected magnitudes well below 1e150"
+        )
+    return out
 
 
 def _as_quat_gain(g: Gain) -> FloatArray:

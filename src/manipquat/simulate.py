@@ -29,6 +29,18 @@ Variant 2 with the inertial law) or ``"gyro"`` (only the body rate is measured,
 λ⁺ is integrated by (3.1): the (3.1)–(3.3) algorithm; for a square manipulator
 the joint rates used in the ε → q̈ map come from the gyro through J⁻¹, the
 generalization of Remark 6).
+
+Imperfections (issue 5, :mod:`manipquat.sensors`, all off by default and then
+bit-identical to the ideal loop): ``sensors=SensorModel(...)`` (gyro noise, bias
+and bias drift, encoder quantization, orientation noise, delay, jitter, faults,
+and a :class:`~manipquat.sensors.MeasurementGate` that rejects bad samples),
+``actuator=ActuatorModel(...)`` (first-order lag, stuck joints) and
+``disturbance=Disturbance(...)`` (ε* of (2.1)). The result flags every step
+(``saturated``, ``linear``, ``rejected``, ``recovered``) and reports ``health``,
+the deviation of the error from the closed form re-anchored after each
+off-design stretch. A controller with ``needs_recovery``/``recover`` (the
+:class:`~manipquat.controller.OrientationController`) is re-initialized when its
+ω0 runs away in continuous mode too. See ``docs/robustness.md``.
 """
 
 from __future__ import annotations
@@ -36,6 +48,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -47,11 +60,27 @@ from numpy.typing import NDArray
 from . import _validate as v
 from . import quaternion as quat
 from ._validate import FloatArray
-from .controller import OrientationController
+from .controller import OrientationController, initial_error
 from .exceptions import ConfigError, InvalidJointStateError, ManipQuatError
 from .response import error_response
+from .sensors import (
+    ActuatorModel,
+    BadMeasurementError,
+    Disturbance,
+    SensorModel,
+    rotate_by_vector,
+)
 
-__all__ = ["ManipulatorPlant", "Plant", "RigidBody", "SimResult", "simulate"]
+__all__ = [
+    "ActuatorModel",
+    "Disturbance",
+    "ManipulatorPlant",
+    "Plant",
+    "RigidBody",
+    "SensorModel",
+    "SimResult",
+    "simulate",
+]
 
 
 # ---------------------------------------------------------------------------
@@ -287,7 +316,17 @@ class SimResult:
         tensor: |λ| (N,); omega0: ω0 [1/s] (N,).
         singularity: the plant's singularity measure (N,) (NaN for a rigid body).
         limit_flags: (N,3) booleans: position, velocity, acceleration limit bound.
-        meta: run description (frame, gains, dt, mode, sensor, plant, initial error μ0, μ0').
+        meta: run description (frame, gains, dt, mode, sensor, plant, initial error μ0, μ0',
+            sensor/actuator/disturbance models, counts, health anchors).
+        saturated: (N,) the command was scaled down at this step (the controller's
+            ``eps_limit`` or the plant's acceleration limit); count: :attr:`n_saturated`.
+        linear: (N,) the designed linear error dynamics held over this step (no
+            saturation, no limit, no rejected sample, no recovery, no stuck joint).
+        rejected: (N,) the sample of this control tick was rejected by the gate.
+        recovered: (N,) the controller re-initialized (runaway recovery) at this step.
+        health: (N,) |error − closed form| from the last anchor (t0, a recovery, or the
+            end of an off-design stretch; ``meta["anchors"]``): ≈ 0 while the paper's
+            exactness holds, the figure to alarm on.
     """
 
     t: FloatArray
@@ -305,6 +344,36 @@ class SimResult:
     singularity: FloatArray
     limit_flags: NDArray[np.bool_]
     meta: dict[str, Any] = field(default_factory=dict)
+    saturated: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    linear: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    rejected: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    recovered: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    health: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def n_saturated(self) -> int:
+        """Number of steps whose command was scaled down."""
+        return int(np.count_nonzero(self.saturated))
+
+    @property
+    def n_rejected(self) -> int:
+        """Number of rejected samples (control ticks)."""
+        return int(np.count_nonzero(self.rejected))
+
+    @property
+    def n_recoveries(self) -> int:
+        """Number of runaway recoveries."""
+        return int(np.count_nonzero(self.recovered))
+
+    @property
+    def k_eff(self) -> FloatArray:
+        """Effective damping gain ω0 + k/2 [1/s] (Remark 7; scalar part of k), (N,)."""
+        return self.omega0 + 0.5 * float(np.asarray(self.meta["k"]).ravel()[0])
+
+    @property
+    def l_eff(self) -> FloatArray:
+        """Effective stiffness gain l/|λ| [1/s²] (Remark 7; scalar part of l), (N,)."""
+        return float(np.asarray(self.meta["l"]).ravel()[0]) / self.tensor
 
     @property
     def error(self) -> FloatArray:
@@ -353,11 +422,14 @@ class SimResult:
         except (OSError, ValueError) as exc:
             raise ConfigError(f"cannot read simulation result {str(p)!r}: {exc}") from None
         names = [f.name for f in fields(cls)]
-        missing = [n for n in names if n not in data]
+        missing = [n for n in names if n not in data and n not in _OPTIONAL_FIELDS]
         if missing:
             raise ConfigError(f"{str(p)!r} is not a manipquat SimResult (missing {missing})")
-        meta = json.loads(str(data.pop("meta")))
-        return cls(meta=meta, **{n: data[n] for n in names if n != "meta"})
+        try:
+            meta = json.loads(str(data.pop("meta")))
+        except ValueError as exc:
+            raise ConfigError(f"{str(p)!r}: metadata is not valid JSON ({exc})") from None
+        return cls(meta=meta, **{n: data[n] for n in names if n != "meta" and n in data})
 
     def equals(self, other: SimResult) -> bool:
         """Whether every array and the metadata are identical."""
@@ -374,6 +446,10 @@ class SimResult:
 # ---------------------------------------------------------------------------
 # simulate
 # ---------------------------------------------------------------------------
+
+
+#: SimResult fields added after the first file format (files without them still load).
+_OPTIONAL_FIELDS = ("saturated", "linear", "rejected", "recovered", "health")
 
 
 def _gain_meta(g: Any) -> Any:
@@ -393,6 +469,9 @@ def simulate(
     control_dt: float | None = None,
     sensor: Literal["state", "gyro"] = "state",
     progress: Callable[[float], None] | None = None,
+    sensors: SensorModel | None = None,
+    actuator: ActuatorModel | None = None,
+    disturbance: Disturbance | None = None,
 ) -> SimResult:
     """Run a closed loop of ``plant`` under ``controller`` and record it every ``dt``.
 
@@ -411,6 +490,12 @@ def simulate(
             ``dt``; default ``dt``).
         sensor: ``"state"`` or ``"gyro"`` (module docs).
         progress: optional callback receiving the fraction done in [0, 1].
+        sensors: imperfect sensors (:class:`~manipquat.sensors.SensorModel`). In
+            continuous mode only a constant ``gyro_bias`` is allowed; the rest needs
+            ``mode="sampled"``.
+        actuator: actuator lag and stuck joints (:class:`~manipquat.sensors.ActuatorModel`).
+        disturbance: angular-acceleration disturbance ε*
+            (:class:`~manipquat.sensors.Disturbance`), in the law's frame.
 
     Returns:
         SimResult with N = round(duration/dt) + 1 samples.
@@ -445,15 +530,29 @@ def simulate(
         ratio = round(cdt / h)
         if ratio < 1 or abs(ratio * h - cdt) > 1e-9 * cdt:
             raise ConfigError(f"control_dt = {cdt} s must be an integer multiple of dt = {h} s")
+    sm, act, dist = _check_models(sensors, actuator, disturbance, mode, pl, ratio * h, h)
     if hasattr(getattr(pl, "m", None), "reset_sign"):
         pl.m.reset_sign()
     q, dq = pl.initial_state(q0, dq0)
     meas = pl.measure(q, dq)
     frame = controller.frame
     om_law = meas.omega_body if frame == "body" else meas.omega_inertial
+    bias_on = sm is not None and bool(np.any(sm.gyro_bias))
+    if bias_on:
+        assert sm is not None
+        om_law = om_law + (
+            sm.gyro_bias if frame == "body" else quat._matrix1(meas.lam) @ sm.gyro_bias
+        )
     controller.reset(t0f, meas.lam, om_law)
     chel = isinstance(controller, OrientationController)
     ns = len(controller.initial_states())
+    ctrl_meta = controller.describe() if hasattr(controller, "describe") else {}
+    eps_lim = getattr(controller, "eps_limit", None)
+    can_recover = hasattr(controller, "needs_recovery") and hasattr(controller, "recover")
+    stuck = np.zeros(pl.nv, dtype=bool)
+    if act is not None and act.stuck_joints:
+        stuck[list(act.stuck_joints)] = True
+    stuck_on = bool(stuck.any())
 
     N = n_steps + 1
     rec: dict[str, Any] = {
@@ -470,6 +569,11 @@ def simulate(
         "singularity": np.empty(N),
         "limit_flags": np.zeros((N, 3), dtype=bool),
     }
+    saturated = np.zeros(N, dtype=bool)
+    rejected = np.zeros(N, dtype=bool)
+    recovered = np.zeros(N, dtype=bool)
+    faulty = np.zeros(N, dtype=bool)  # actuator faults (stuck joints) active
+    om_true = np.empty((N, 3))
     lam_ref = [meas.lam.copy()]
 
     def sense(
@@ -508,21 +612,37 @@ def simulate(
             return float(states[0]), float(states[1])
         return math.nan, math.nan
 
+    def stuck_now(t: float) -> bool:
+        return (
+            stuck_on and act is not None and act.stuck_from - 1e-12 <= t < act.stuck_until - 1e-12
+        )
+
     def rhs(
         t: float, y: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, Measurement, FloatArray]:
         qq, dd, states, lsd = unpack(y)
         mm, lam_m, om, dq_est = sense(qq, dd, lsd)
+        gyro_b = mm.omega_body
+        if bias_on:
+            assert sm is not None
+            gyro_b = gyro_b + sm.gyro_bias
+            om = gyro_b if frame == "body" else om + quat._matrix1(mm.lam) @ sm.gyro_bias
+            if dq_est is not None and mm.jac_body is not None:
+                dq_est = np.linalg.solve(mm.jac_body, gyro_b)
         eps, srate = controller.evaluate(t, lam_m, om, states)
-        ddq_raw, _ = pl.accelerations(qq, dd, eps, frame, mm, dq_est)
+        eps_p = eps if dist is None else eps + dist.deterministic(t)
+        ddq_raw, _ = pl.accelerations(qq, dd, eps_p, frame, mm, dq_est)
         ddq, flags = pl.apply_limits(qq, dd, ddq_raw)
         dy = np.empty(ny)
         dy[: pl.nq] = pl.qdot(qq, dd)
         dy[pl.nq : nx] = ddq
+        if stuck_on and stuck_now(t):
+            ddq = np.where(stuck, 0.0, ddq)
+            dy[pl.nq : nx] = ddq
         dy[nx : nx + ns] = srate
         if gyro:
             assert lsd is not None
-            dy[nx + ns :] = 0.5 * quat._mul1(lsd, quat._pure(mm.omega_body))
+            dy[nx + ns :] = 0.5 * quat._mul1(lsd, quat._pure(gyro_b))
         return dy, np.asarray(eps, dtype=float), ddq, flags, mm, om
 
     def record(
@@ -546,6 +666,11 @@ def simulate(
         rec["tensor"][i], rec["omega0"][i] = ten_w0(states)
         rec["singularity"][i] = mm.singularity
         rec["limit_flags"][i] = flags > 0.5
+        om_true[i] = mm.omega_body if frame == "body" else mm.omega_inertial
+        if eps_lim is not None and float(eps @ eps) >= (eps_lim * (1.0 - 1e-12)) ** 2:
+            saturated[i] = True
+        if flags[2] > 0.5:
+            saturated[i] = True
 
     def check(yy: FloatArray, t: float) -> None:
         if not np.isfinite(yy).all():
@@ -563,55 +688,106 @@ def simulate(
             t = t0f + i * h
             k1, eps, ddq, flags, mm, om = rhs(t, y)
             record(i, t, y, eps, ddq, flags, mm, om, unpack(y)[2])
+            faulty[i] = stuck_now(t)
             if i == n_steps:
                 break
             k2 = rhs(t + 0.5 * h, y + 0.5 * h * k1)[0]
             k3 = rhs(t + 0.5 * h, y + 0.5 * h * k2)[0]
             k4 = rhs(t + h, y + h * k3)[0]
             y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            if stuck_on and stuck_now(t + h):
+                y[pl.nq : nx][stuck] = 0.0
+            if can_recover:
+                reason = controller.needs_recovery(y[nx : nx + ns])
+                if reason is not None and np.isfinite(y[:nx]).all():
+                    qq, dd, _, lsd = unpack(y)
+                    _, lam_m, om_m, _ = sense(qq, dd, lsd)
+                    y[nx : nx + ns] = controller.recover(t + h, lam_m, om_m, reason)
+                    recovered[i + 1] = True
             check(y, t + h)
             if progress is not None and i % report_every == 0:
                 progress(i / n_steps)
         if hasattr(controller, "set_states"):  # leave the controller in the final state
             controller.set_states(t0f + n_steps * h, unpack(y)[2], rec["lam"][-1])
     else:
-        x = np.concatenate((q, dq))
+        lag = act is not None and act.lag > 0.0
+        nxa = nx + (pl.nv if lag else 0)
+        x = np.concatenate((q, dq, np.zeros(pl.nv))) if lag else np.concatenate((q, dq))
         cdt = ratio * h
         ddq_hold = np.zeros(pl.nv)
         eps = np.zeros(3)
         states_rec = controller.current_states()
+        tau = act.lag if (act is not None and lag) else 1.0
 
-        def prhs(xx: FloatArray, a: FloatArray) -> tuple[FloatArray, FloatArray]:
-            qq, dd = xx[: pl.nq], xx[pl.nq :]
-            aa, fl = pl.apply_limits(qq, dd, a)
-            dx = np.empty(nx)
+        def prhs(xx: FloatArray, a: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
+            qq, dd = xx[: pl.nq], xx[pl.nq : nx]
+            if lag:
+                aa, fl = pl.apply_limits(qq, dd, xx[nx:])
+            else:
+                aa, fl = pl.apply_limits(qq, dd, a)
+            dx = np.empty(nxa)
             dx[: pl.nq] = pl.qdot(qq, dd)
-            dx[pl.nq :] = aa
+            dx[pl.nq : nx] = aa
+            if stuck_on and stuck_now(t):
+                dx[pl.nq : nx][stuck] = 0.0
+            if lag:
+                dx[nx:] = (a - xx[nx:]) / tau  # first-order actuator lag
             return dx, fl
 
+        pipe = None if sm is None else _Pipeline(sm, pl, frame, gyro, h, cdt)
         lam_sd = meas.lam.copy() if gyro else None
+        next_tick = 0
         for i in range(n_steps + 1):
             t = t0f + i * h
-            qq, dd = x[: pl.nq], x[pl.nq :]
+            qq, dd = x[: pl.nq], x[pl.nq : nx]
+            if pipe is not None:
+                pipe.push(x[:nx])
             mm, lam_m, om, dq_est = sense(qq, dd, lam_sd)
-            if i % ratio == 0 and i < n_steps:
+            if i == next_tick and i < n_steps:
+                next_tick = i + (ratio if pipe is None else pipe.period(ratio))
                 states_rec = controller.current_states()  # the states at the tick, held
+                q_map, dq_map, mm_map = qq, dd, mm
+                if pipe is not None:
+                    smp = pipe.sample(t, lam_sd if gyro else None, eps, ddq_hold)
+                    lam_m, om, q_map, dq_map, mm_map, dq_est = smp
+                    rejected[i] = pipe.last_rejected
                 eps = np.asarray(
                     controller.update(t, None if gyro else lam_m, om, cdt), dtype=float
                 )
+                if getattr(controller, "last_recovered", False):
+                    recovered[i] = True
+                    states_rec = controller.current_states()  # as re-initialized
                 if gyro:
                     lam_sd = controller.state.lam
-                ddq_hold, _ = pl.accelerations(qq, dd, eps, frame, mm, dq_est)
+                eps_p = eps
+                if dist is not None:
+                    eps_p = eps + dist.deterministic(t)
+                    if dist.noise > 0.0 and pipe is not None:
+                        eps_p = eps_p + dist.noise * pipe.dist_rng.standard_normal(3)
+                ddq_hold, _ = pl.accelerations(q_map, dq_map, eps_p, frame, mm_map, dq_est)
+            faulty[i] = stuck_now(t)
             if i == n_steps:
-                _, flags = prhs(x, ddq_hold)
-                record(i, t, x, eps, ddq_hold, flags, mm, om, controller.current_states())
+                _, flags = prhs(x, ddq_hold, t)
+                record(
+                    i,
+                    t,
+                    x,
+                    eps,
+                    x[nx:] if lag else ddq_hold,
+                    flags,
+                    mm,
+                    om,
+                    controller.current_states(),
+                )
                 break
-            k1, flags = prhs(x, ddq_hold)
-            record(i, t, x, eps, k1[pl.nq :], flags, mm, om, states_rec)
-            k2 = prhs(x + 0.5 * h * k1, ddq_hold)[0]
-            k3 = prhs(x + 0.5 * h * k2, ddq_hold)[0]
-            k4 = prhs(x + h * k3, ddq_hold)[0]
+            k1, flags = prhs(x, ddq_hold, t)
+            record(i, t, x, eps, k1[pl.nq : nx], flags, mm, om, states_rec)
+            k2 = prhs(x + 0.5 * h * k1, ddq_hold, t + 0.5 * h)[0]
+            k3 = prhs(x + 0.5 * h * k2, ddq_hold, t + 0.5 * h)[0]
+            k4 = prhs(x + h * k3, ddq_hold, t + h)[0]
             x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            if stuck_on and stuck_now(t + h):
+                x[pl.nq : nx][stuck] = 0.0
             check(x, t + h)
             if progress is not None and i % report_every == 0:
                 progress(i / n_steps)
@@ -631,6 +807,319 @@ def simulate(
         "sensor": sensor,
         "plant": getattr(pl, "name", type(pl).__name__),
     }
+    meta.update(ctrl_meta)
     if hasattr(controller, "describe"):
-        meta.update(controller.describe())
-    return SimResult(mu=mu, mu_body=mu_body, meta=meta, **rec)
+        end = controller.describe()
+        for key in ("sign", "mu0", "dmu0"):  # the initial error stays the one at t0
+            end.pop(key, None)
+        meta.update(end)
+    linear = ~(saturated | rejected | recovered | faulty | rec["limit_flags"].any(axis=1))
+    err = mu if frame == "body" else mu_body
+    anchors, health = _health(err, rec, om_true, linear, recovered, controller, frame, meta, chel)
+    meta["anchors"] = anchors
+    meta["n_saturated"] = int(saturated.sum())
+    meta["n_rejected"] = int(rejected.sum())
+    meta["n_recoveries"] = int(recovered.sum())
+    if sm is not None:
+        meta["sensors"] = sm.describe()
+    if act is not None:
+        meta["actuator"] = act.describe()
+    if dist is not None:
+        meta["disturbance"] = dist.describe()
+    return SimResult(
+        mu=mu,
+        mu_body=mu_body,
+        meta=meta,
+        saturated=saturated,
+        linear=linear,
+        rejected=rejected,
+        recovered=recovered,
+        health=health,
+        **rec,
+    )
+
+
+def _check_models(
+    sensors: Any, actuator: Any, disturbance: Any, mode: str, pl: Any, cdt: float, h: float
+) -> tuple[SensorModel | None, ActuatorModel | None, Disturbance | None]:
+    if sensors is not None and not isinstance(sensors, SensorModel):
+        raise ConfigError(
+            f"sensors: expected a manipquat.sensors.SensorModel or None, got "
+            f"{type(sensors).__name__}"
+        )
+    if actuator is not None and not isinstance(actuator, ActuatorModel):
+        raise ConfigError(
+            f"actuator: expected a manipquat.sensors.ActuatorModel or None, got "
+            f"{type(actuator).__name__}"
+        )
+    if disturbance is not None and not isinstance(disturbance, Disturbance):
+        raise ConfigError(
+            f"disturbance: expected a manipquat.sensors.Disturbance or None, got "
+            f"{type(disturbance).__name__}"
+        )
+    if mode == "continuous":
+        if sensors is not None and sensors.stochastic:
+            raise ConfigError(
+                "sensors: noise, quantization, delay, jitter and faults need mode='sampled' "
+                "(continuous mode accepts a constant gyro_bias only)"
+            )
+        if actuator is not None and actuator.lag > 0.0:
+            raise ConfigError("actuator: a lag needs mode='sampled'")
+        if disturbance is not None and disturbance.noise > 0.0:
+            raise ConfigError("disturbance: noise needs mode='sampled'")
+    if actuator is not None:
+        bad = [j for j in actuator.stuck_joints if j >= pl.nv]
+        if bad:
+            raise ConfigError(
+                f"actuator.stuck_joints: indices {bad} out of range; valid 0..{pl.nv - 1}"
+            )
+    if sensors is not None:
+        if sensors.jitter >= 0.5 * cdt:
+            raise ConfigError(
+                f"sensors.jitter = {sensors.jitter} s: expected < control_dt / 2 = {0.5 * cdt} s"
+            )
+        if sensors.encoder_resolution > 0.0 and not isinstance(pl, ManipulatorPlant):
+            raise ConfigError("sensors.encoder_resolution: only a manipulator has joint encoders")
+        nj = pl.nq
+        for f in sensors.faults:
+            if f.kind == "wrap" and (not isinstance(pl, ManipulatorPlant) or f.joint >= nj):
+                raise ConfigError(
+                    f"Fault('wrap', joint={f.joint}): needs a manipulator joint in 0..{nj - 1}"
+                )
+    return sensors, actuator, disturbance
+
+
+class _Pipeline:
+    """The simulated sensor chain of a sampled run (delay, encoders, noise, faults, gate)."""
+
+    def __init__(
+        self, sm: SensorModel, pl: Any, frame: str, gyro: bool, h: float, cdt: float
+    ) -> None:
+        self.sm, self.pl, self.frame, self.gyro, self.h, self.cdt = sm, pl, frame, gyro, h, cdt
+        seq = np.random.SeedSequence(sm.seed)
+        a, b = seq.spawn(2)
+        self.rng = np.random.default_rng(a)
+        self.dist_rng = np.random.default_rng(b)
+        self.bias = np.array(sm.gyro_bias, dtype=float)
+        self.delay_steps = round(sm.delay / h)
+        self.hist: deque[FloatArray] = deque(maxlen=self.delay_steps + 1)
+        self.manip = isinstance(pl, ManipulatorPlant)
+        self.last_rejected = False
+        self.consecutive = 0
+        self.n_rejected = 0
+        self.good: tuple[float, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        self.lam_ref: FloatArray | None = None
+        self.fired: set[int] = set()
+        self.spike_axis = {id(f): self._axis() for f in sm.faults if f.kind == "spike"}
+
+    def _axis(self) -> FloatArray:
+        a = np.array([0.48, -0.6, 0.64])
+        return a / np.linalg.norm(a)
+
+    def push(self, x: FloatArray) -> None:
+        self.hist.append(x.copy())
+
+    def period(self, ratio: int) -> int:
+        if self.sm.jitter <= 0.0:
+            return ratio
+        u = self.rng.uniform(-self.sm.jitter, self.sm.jitter)
+        return max(1, ratio + round(u / self.h))
+
+    def sample(
+        self, t: float, lam_sd: FloatArray | None, eps_last: FloatArray, ddq_last: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, Measurement, FloatArray | None]:
+        """One screened measurement at tick t: (λ⁺, ω_law, q, q̇, Measurement, q̇ estimate)."""
+        sm, pl, nq = self.sm, self.pl, self.pl.nq
+        xs = self.hist[0]  # the state delay_steps ago (or the oldest available)
+        q_m = xs[:nq].copy()
+        dq_m = xs[nq : nq + pl.nv].copy()
+        if sm.gyro_bias_drift > 0.0:
+            self.bias = self.bias + sm.gyro_bias_drift * math.sqrt(self.cdt) * (
+                self.rng.standard_normal(3)
+            )
+        if sm.encoder_resolution > 0.0:
+            r = sm.encoder_resolution
+            q_m = np.round(q_m / r) * r
+        active = []
+        for f in sm.faults:
+            if f.duration > 0.0:
+                if f.active(t):
+                    active.append(f)
+            elif id(f) not in self.fired and t >= f.t_start - 1e-9 * max(1.0, abs(t)):
+                self.fired.add(id(f))  # a zero-length fault hits one tick
+                active.append(f)
+        for f in active:
+            if f.kind == "wrap":
+                q_m[f.joint] += 2.0 * math.pi
+            elif f.kind == "dropout":
+                q_m[:] = np.nan
+                dq_m[:] = np.nan
+        if self.manip and self.good is not None:  # absorb 2π wraps of the encoders
+            qg = self.good[1]
+            q_m = q_m + 2.0 * math.pi * np.round((qg - q_m) / (2.0 * math.pi))
+        noise_g = self.rng.standard_normal(3) * sm.gyro_noise if sm.gyro_noise > 0.0 else None
+        noise_o = (
+            self.rng.standard_normal(3) * sm.orientation_noise
+            if sm.orientation_noise > 0.0
+            else None
+        )
+        if np.isfinite(q_m).all() and np.isfinite(dq_m).all():
+            if self.manip:
+                mm = pl.measure(q_m, dq_m)
+            else:
+                mm = pl.measure(q_m, dq_m)
+            lam_true = mm.lam
+            w_body = mm.omega_body + self.bias
+            if noise_g is not None:
+                w_body = w_body + noise_g
+            lam_m = lam_true if noise_o is None else rotate_by_vector(lam_true, noise_o)
+            for f in active:
+                if f.kind == "spike":
+                    lam_m = rotate_by_vector(lam_m, f.magnitude * self.spike_axis[id(f)])
+                    w_body = w_body + f.rate
+                elif f.kind == "flip":
+                    lam_m = -lam_m
+            lam_body = lam_m if lam_sd is None else lam_sd / math.sqrt(float(lam_sd @ lam_sd))
+            om = w_body if self.frame == "body" else quat._matrix1(lam_body) @ w_body
+        else:
+            mm = Measurement(np.full(4, np.nan), np.full(3, np.nan), np.full(3, np.nan))
+            lam_m = np.full(4, np.nan)
+            w_body = np.full(3, np.nan)
+            om = np.full(3, np.nan)
+        # prediction: the last good sample propagated over the elapsed time
+        gate = sm.gate
+        ok = True
+        if gate is not None:
+            lam_pred = om_pred = None
+            if self.good is not None:
+                tg, qg, dqg, lamg, omg = self.good
+                dtp = t - tg
+                w_b = omg if self.frame == "body" else quat._matrix1(lamg).T @ omg
+                if self.frame == "body":
+                    lam_pred = rotate_by_vector(lamg, w_b * dtp)
+                else:
+                    lam_pred = quat._mul1(
+                        rotate_by_vector(np.array([1.0, 0, 0, 0]), omg * dtp), lamg
+                    )
+                om_pred = omg + eps_last * dtp
+            ok, lam_ok, reason = gate.check(None if self.gyro else lam_m, om, lam_pred, om_pred)
+            if ok:
+                self.consecutive = 0
+                if lam_ok is not None:
+                    lam_m = lam_ok
+            else:
+                if self.good is None:
+                    raise BadMeasurementError(
+                        f"simulated sample at t = {t} rejected ({reason}) before any good one",
+                        1,
+                        gate.max_consecutive,
+                    )
+                self.consecutive += 1
+                self.n_rejected += 1
+                if self.consecutive > gate.max_consecutive:
+                    raise BadMeasurementError(
+                        f"{self.consecutive} simulated samples in a row rejected (t = {t}: "
+                        f"{reason}); the limit is gate.max_consecutive = {gate.max_consecutive}",
+                        self.consecutive,
+                        gate.max_consecutive,
+                    )
+                tg, qg, dqg, lamg, omg = self.good
+                dtp = t - tg
+                q_m = qg if not self.manip else qg + dqg * dtp
+                dq_m = dqg if not self.manip else dqg + ddq_last * dtp
+                if self.manip:
+                    mm = pl.measure(q_m, dq_m)
+                else:
+                    mm = pl.measure(lam_pred, dq_m) if lam_pred is not None else mm
+                lam_m = lam_pred if lam_pred is not None else lamg
+                om = om_pred if om_pred is not None else omg
+                if self.frame == "body":
+                    w_body = om
+                else:
+                    w_body = quat._matrix1(lam_m).T @ om
+        elif (
+            self.lam_ref is not None
+            and np.isfinite(lam_m).all()
+            and float(lam_m @ self.lam_ref) < 0.0
+        ):
+            lam_m = -lam_m
+        if ok and np.isfinite(lam_m).all():
+            n = math.sqrt(float(lam_m @ lam_m))
+            if n > 0.0:
+                lam_m = lam_m / n
+            if self.lam_ref is not None and float(lam_m @ self.lam_ref) < 0.0:
+                lam_m = -lam_m
+            self.good = (t, q_m.copy(), dq_m.copy(), lam_m.copy(), np.array(om, dtype=float))
+        if np.isfinite(lam_m).all():
+            self.lam_ref = lam_m
+        self.last_rejected = not ok
+        mm.lam = lam_m if np.isfinite(lam_m).all() else mm.lam
+        dq_est = None
+        if self.gyro:
+            lam_m = lam_sd / math.sqrt(float(lam_sd @ lam_sd)) if lam_sd is not None else lam_m
+            jb = mm.jac_body
+            if jb is not None and jb.shape == (3, 3) and abs(np.linalg.det(jb)) > 1e-9:
+                dq_est = np.linalg.solve(jb, w_body)
+        return lam_m, np.asarray(om, dtype=float), q_m, dq_m, mm, dq_est
+
+
+def _health(
+    err: FloatArray,
+    rec: dict[str, Any],
+    om_true: FloatArray,
+    linear: NDArray[np.bool_],
+    recovered: NDArray[np.bool_],
+    controller: Any,
+    frame: str,
+    meta: dict[str, Any],
+    chel: bool,
+) -> tuple[list[list[Any]], FloatArray]:
+    """Deviation of the error from the closed form, re-anchored after every off-design stretch.
+
+    Anchors: t0 (the controller's initial error), every recovery, and the first
+    step with the designed dynamics after a saturated, rejected or faulty one;
+    at an anchor, (μ, μ') come from the true state with (1.13)/(1.15).
+    """
+    n = len(err)
+    health = np.full(n, np.nan)
+    if not chel or "mu0" not in meta:
+        return [], health
+    starts = [0]
+    off = ~linear
+    for i in range(1, n):
+        if recovered[i] or (off[i - 1] and not off[i]):
+            starts.append(i)
+    if len(starts) > 5000:  # too fragmented to be useful: keep the first segment only
+        starts = starts[:1]
+    k = np.asarray(meta["k"], dtype=float)
+    l = np.asarray(meta["l"], dtype=float)
+    kk: Any = float(k) if k.ndim == 0 else k
+    ll: Any = float(l) if l.ndim == 0 else l
+    side = "left" if frame == "body" else "right"
+    tt = rec["t"]
+    anchors: list[list[Any]] = []
+    for j, a in enumerate(starts):
+        b = starts[j + 1] if j + 1 < len(starts) else n
+        if a == 0:
+            m0, dm0 = np.asarray(meta["mu0"]), np.asarray(meta["dmu0"])
+        else:
+            ps = controller.program.at(float(tt[a])) if hasattr(controller, "program") else None
+            if ps is None:
+                break
+            lp = rec["lam_prog"][a]
+            if float(lp @ ps.lam) < 0.0:
+                ps = ps.negated()
+            m0, dm0 = initial_error(
+                "body" if frame == "body" else "inertial",
+                rec["lam"][a],
+                om_true[a],
+                ps,
+                float(rec["tensor"][a]),
+                float(rec["omega0"][a]),
+            )
+        if not (np.isfinite(m0).all() and np.isfinite(dm0).all()):
+            continue
+        pred = error_response(m0, dm0, kk, ll, tt[a:b] - tt[a], side=side).mu
+        health[a:b] = np.linalg.norm(err[a:b] - pred, axis=1)
+        anchors.append([int(a), float(tt[a]), m0.tolist(), dm0.tolist()])
+    return anchors, health
