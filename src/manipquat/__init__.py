@@ -39,9 +39,9 @@ from .simulate import RigidBody, SimResult, simulate
 
 __all__ = [
     "ActuatorModel",
-    "Disturbance",
     "ConstantOrientation",
     "ControllerState",
+    "Disturbance",
     "EndLinkState",
     "ErrorResponse",
     "ManipQuatError",
