@@ -309,3 +309,18 @@ def test_bad_input_raises_named_errors():
         c.update(2.0, [0.0, 0.0, 0.0, 0.0], np.zeros(3), 0.01)
     with pytest.raises(ManipQuatError, match="omega"):
         c.update(2.0, Q.identity(), [1.0, 2.0], 0.01)
+
+
+def test_simresult_error_is_defined_for_alternative_laws():
+    """For a law without |λ|, ω0 states SimResult.mu is the unit error λ⁺∘λ̄° (not NaN)."""
+    import manipquat as mq
+    from manipquat import quaternion as Q
+    from manipquat.alternatives import QuaternionFeedback
+
+    prog = mq.ConstantOrientation(Q.from_axis_angle([0.0, 0.0, 1.0], 0.3))
+    ctrl = QuaternionFeedback.from_frequency(prog, 2.0, 0.7)
+    lam0 = Q.from_axis_angle([1.0, 0.0, 0.0], 1.0)
+    r = mq.simulate(mq.RigidBody(), ctrl, lam0, None, duration=1.0, dt=1e-2)
+    assert np.isfinite(r.mu).all()
+    np.testing.assert_allclose(r.mu, Q.mul(r.lam, Q.conj(r.lam_prog)), atol=1e-15)
+    np.testing.assert_array_equal(r.tensor, 1.0)

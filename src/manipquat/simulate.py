@@ -313,7 +313,9 @@ class SimResult:
         mu_body: μ* = λ̄°∘λ (N,4) — linear for the inertial law (2.3).
         omega: measured angular velocity in the law's frame [rad/s] (N,3).
         eps: commanded angular acceleration in the law's frame [rad/s²] (N,3).
-        tensor: |λ| (N,); omega0: ω0 [1/s] (N,).
+        tensor: |λ| (N,); omega0: ω0 [1/s] (N,). For a controller without these states
+            (the alternative laws) ``tensor`` is 1 (λ is unit) and ``omega0`` NaN, unless it
+            provides ``tensor_omega0(states) -> (|λ|, ω0)``.
         singularity: the plant's singularity measure (N,) (NaN for a rigid body).
         limit_flags: (N,3) booleans: position, velocity, acceleration limit bound.
         meta: run description (frame, gains, dt, mode, sensor, plant, initial error μ0, μ0',
@@ -610,7 +612,10 @@ def simulate(
     def ten_w0(states: FloatArray) -> tuple[float, float]:
         if chel:
             return float(states[0]), float(states[1])
-        return math.nan, math.nan
+        if hasattr(controller, "tensor_omega0"):
+            a, b = controller.tensor_omega0(states)
+            return float(a), float(b)
+        return 1.0, math.nan  # a law that keeps λ unit: |λ| = 1, no ω0
 
     def stuck_now(t: float) -> bool:
         return (
