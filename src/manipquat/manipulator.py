@@ -59,6 +59,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import _validate as v
+from . import quaternion as quat
 from ._validate import FloatArray
 from .exceptions import (
     FrameNotFoundError,
@@ -177,31 +178,56 @@ class EndLinkState:
             )
 
     @classmethod
-    def _unchecked(
+    def _lazy(
         cls,
         lam: FloatArray,
         rotation: FloatArray,
         omega_body: FloatArray,
-        omega_inertial: FloatArray,
         jac_body: FloatArray,
-        jac_inertial: FloatArray,
         drift_body: FloatArray,
-        drift_inertial: FloatArray,
-        singularity: float,
     ) -> EndLinkState:
-        """Build without the shape checks (internal hot path; fields set directly)."""
+        """Build without checks; the inertial fields and σ_min are computed on first access.
+
+        ``_sym`` = (A00, A01, A02, A11, A12, A22, det A) of A = J_X J_Xᵀ (also
+        lazy, see :meth:`_symmetric`), from which :func:`_sigma_min_sym` gives
+        ``singularity``. The inertial projections are
+        ``rotation @`` the body ones. Hot path of :meth:`Manipulator.end_link`.
+        """
         obj = object.__new__(cls)
         d = obj.__dict__
         d["lam"] = lam
         d["rotation"] = rotation
         d["omega_body"] = omega_body
-        d["omega_inertial"] = omega_inertial
         d["jac_body"] = jac_body
-        d["jac_inertial"] = jac_inertial
         d["drift_body"] = drift_body
-        d["drift_inertial"] = drift_inertial
-        d["singularity"] = singularity
+        d["_lazy"] = True
         return obj
+
+    def _symmetric(self) -> tuple[float, float, float, float, float, float, float]:
+        """(A00, A01, A02, A11, A12, A22, det A) of A = J_X J_Xᵀ (cached)."""
+        d = self.__dict__
+        sym = d.get("_sym")
+        if sym is None:
+            sym = d["_sym"] = _sym_of(d["jac_body"])
+        return sym
+
+    def __getattr__(self, name: str) -> Any:
+        # Only reached for fields a lazy state has not computed yet.
+        d = self.__dict__
+        if "_lazy" not in d:
+            raise AttributeError(name)
+        if name == "singularity":
+            val: Any = _sigma_min_sym(*self._symmetric())
+        elif name == "omega_inertial":
+            val = d["rotation"] @ d["omega_body"]
+        elif name == "jac_inertial":
+            val = d["rotation"] @ d["jac_body"]
+        elif name == "drift_inertial":
+            val = d["rotation"] @ d["drift_body"]
+        else:
+            raise AttributeError(name)
+        d[name] = val
+        return val
 
     @property
     def n(self) -> int:
@@ -214,32 +240,7 @@ class EndLinkState:
 # ---------------------------------------------------------------------------
 
 
-def _wxyz_from_rows(
-    r0: Sequence[float], r1: Sequence[float], r2: Sequence[float]
-) -> tuple[float, float, float, float]:
-    """Unit quaternion (w >= 0 not enforced) of a rotation matrix, Shepperd's method.
-
-    The same branch rule as :func:`manipquat.quaternion.from_matrix` (largest of
-    tr, R00, R11, R22), on plain floats.
-    """
-    m00, m01, m02 = r0
-    m10, m11, m12 = r1
-    m20, m21, m22 = r2
-    tr = m00 + m11 + m22
-    if tr >= m00 and tr >= m11 and tr >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
-        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
-    elif m00 >= m11 and m00 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
-        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
-    elif m11 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 - m00 + m11 - m22, 0.0))
-        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
-    else:
-        s = 2.0 * math.sqrt(max(1.0 - m00 - m11 + m22, 0.0))
-        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
-    k = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    return w * k, x * k, y * k, z * k
+_wxyz_from_rows = quat._wxyz_from_rows  # kept for the tests that import it
 
 
 def _sigma_min_sym(
@@ -306,6 +307,37 @@ def _solve_sym3(
         (c01 * r0 + c11 * r1 + c12 * r2) * k,
         (c02 * r0 + c12 * r1 + c22 * r2) * k,
     )
+
+
+def _sym_of(jb: FloatArray) -> tuple[float, float, float, float, float, float, float]:
+    """(A00, A01, A02, A11, A12, A22, det A) of A = J Jᵀ for a 3 x n J, in plain floats.
+
+    For square J, det A = (det J)² (accurate near a singularity).
+    """
+    r0, r1, r2 = jb.tolist()
+    if len(r0) == 3:
+        j00, j01, j02 = r0
+        j10, j11, j12 = r1
+        j20, j21, j22 = r2
+        a00 = j00 * j00 + j01 * j01 + j02 * j02
+        a01 = j00 * j10 + j01 * j11 + j02 * j12
+        a02 = j00 * j20 + j01 * j21 + j02 * j22
+        a11 = j10 * j10 + j11 * j11 + j12 * j12
+        a12 = j10 * j20 + j11 * j21 + j12 * j22
+        a22 = j20 * j20 + j21 * j21 + j22 * j22
+        det_j = (
+            j00 * (j11 * j22 - j12 * j21)
+            - j01 * (j10 * j22 - j12 * j20)
+            + j02 * (j10 * j21 - j11 * j20)
+        )
+        return a00, a01, a02, a11, a12, a22, det_j * det_j
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = (jb @ jb.T).tolist()
+    det_a = (
+        a00 * (a11 * a22 - a12 * a12)
+        - a01 * (a01 * a22 - a12 * a02)
+        + a02 * (a01 * a12 - a11 * a02)
+    )
+    return a00, a01, a02, a11, a12, a22, det_a
 
 
 # ---------------------------------------------------------------------------
@@ -660,6 +692,7 @@ class Manipulator:
         self._posture = (
             self.reference_q if posture is None else self._joint_vector(posture, "posture").copy()
         )
+        self._posture_list: list[float] = self._posture.tolist()
 
         # --- per-step state ---------------------------------------------------
         self._zero_v = np.zeros(self._n)
@@ -667,8 +700,7 @@ class Manipulator:
         self._key_q: bytes | None = None
         self._key_dq: bytes | None = None
         self._state: EndLinkState | None = None
-        self._aux: tuple[Any, ...] = ()
-        self._last_singularity = math.nan
+        self._last_state: EndLinkState | None = None
         self._warn_armed = True
         self._visual_model: Any = None
         self._collision_model: Any = None
@@ -920,6 +952,7 @@ class Manipulator:
     @posture.setter
     def posture(self, value: Any) -> None:
         self._posture = self._joint_vector(value, "posture").copy()
+        self._posture_list = self._posture.tolist()
 
     @property
     def posture_kp(self) -> float:
@@ -960,7 +993,8 @@ class Manipulator:
     @property
     def last_singularity(self) -> float:
         """σ_min(J) of the last :meth:`joint_accelerations` call (nan before any)."""
-        return self._last_singularity
+        st = self._last_state
+        return math.nan if st is None else float(st.singularity)
 
     @property
     def visual_model(self) -> Any:
@@ -1124,26 +1158,26 @@ class Manipulator:
         state = self._state
         if kq == self._key_q and kdq == self._key_dq and state is not None:
             return state, qa, dqa  # same values as a validated, computed state
-        _check_finite(qa, "q")
-        _check_finite(dqa, "dq")
+        # One finiteness test for both vectors (a sum of finite values is finite
+        # unless it overflows; then the exact per-vector checks decide).
+        if not math.isfinite(sum(qa.tolist()) + sum(dqa.tolist())):
+            _check_finite(qa, "q")
+            _check_finite(dqa, "dq")
         return self._compute(qa, dqa, kq, kdq), qa, dqa
 
     def _compute(self, qa: FloatArray, dqa: FloatArray, kq: bytes, kdq: bytes) -> EndLinkState:
+        """Lean pass: 6 Pinocchio calls, λ in plain floats; inertial parts and σ lazy."""
         m, d, fid = self.model, self.data, self.frame_id
         pin.forwardKinematics(m, d, self._coords.to_pin_fast(qa), dqa, self._zero_v)
         rot = pin.updateFramePlacement(m, d, fid).rotation
         pin.computeJointJacobians(m, d)
         jb = pin.getFrameJacobian(m, d, fid, _LOCAL)[3:]
         wb = pin.getFrameVelocity(m, d, fid, _LOCAL).angular
-        ab = pin.getFrameClassicalAcceleration(m, d, fid, _LOCAL).angular
-        # LOCAL_WORLD_ALIGNED angular parts = R · LOCAL angular parts
-        ji = rot @ jb
-        wi = rot @ wb
-        ai = rot @ ab
+        # Spatial and classical accelerations have the same angular part (J̇ q̇).
+        ab = pin.getFrameAcceleration(m, d, fid, _LOCAL).angular
 
         # λ from the rotation matrix, sign continuous with the reference.
-        r0, r1, r2 = rot.tolist()
-        w, x, y, z = _wxyz_from_rows(r0, r1, r2)
+        w, x, y, z = quat._wxyz_from_rows(*rot.tolist())
         ref = self._lam_ref
         if ref is None:
             if w < 0.0:
@@ -1151,42 +1185,30 @@ class Manipulator:
         elif w * ref[0] + x * ref[1] + y * ref[2] + z * ref[3] < 0.0:
             w, x, y, z = -w, -x, -y, -z
         self._lam_ref = (w, x, y, z)
-        lam = np.array((w, x, y, z))
-
-        # σ_min(J) from A = J Jᵀ (with det J when square, for accuracy near 0).
-        if self._n == 3:
-            jl = jb.tolist()
-            (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = jl
-            a00 = j00 * j00 + j01 * j01 + j02 * j02
-            a01 = j00 * j10 + j01 * j11 + j02 * j12
-            a02 = j00 * j20 + j01 * j21 + j02 * j22
-            a11 = j10 * j10 + j11 * j11 + j12 * j12
-            a12 = j10 * j20 + j11 * j21 + j12 * j22
-            a22 = j20 * j20 + j21 * j21 + j22 * j22
-            det_j = (
-                j00 * (j11 * j22 - j12 * j21)
-                - j01 * (j10 * j22 - j12 * j20)
-                + j02 * (j10 * j21 - j11 * j20)
-            )
-            det_a = det_j * det_j
-            aux: Any = jl
-        else:
-            a = (jb @ jb.T).tolist()
-            a00, a01, a02 = a[0]
-            a11, a12 = a[1][1], a[1][2]
-            a22 = a[2][2]
-            det_a = (
-                a00 * (a11 * a22 - a12 * a12)
-                - a01 * (a01 * a22 - a12 * a02)
-                + a02 * (a01 * a12 - a11 * a02)
-            )
-            aux = None
-        sigma = _sigma_min_sym(a00, a01, a02, a11, a12, a22, det_a)
-
-        state = EndLinkState._unchecked(lam, rot, wb, wi, jb, ji, ab, ai, sigma)
-        self._aux = (a00, a01, a02, a11, a12, a22, aux)
+        state = EndLinkState._lazy(np.array((w, x, y, z)), rot, wb, jb, ab)
         self._key_q, self._key_dq, self._state = kq, kdq, state
         return state
+
+    def _kinematics_raw(self, qa: FloatArray, dqa: FloatArray) -> tuple[Any, Any, Any, Any]:
+        """(R, 6 x n LOCAL J, ω_X, J̇_X q̇) of the lean pass, unchecked, no state (fastsim).
+
+        The angular Jacobian J_X is rows 3:6 of the returned J.
+
+        The same six Pinocchio calls as :meth:`end_link`; ``qa``/``dqa`` must be
+        finite float64 vectors of length n. Does not touch the cached state.
+        """
+        m, d, fid = self.model, self.data, self.frame_id
+        pin.forwardKinematics(
+            m, d, qa if self._coords.identity else self._coords.to_pin_fast(qa), dqa, self._zero_v
+        )
+        rot = pin.updateFramePlacement(m, d, fid).rotation
+        pin.computeJointJacobians(m, d)
+        return (
+            rot,
+            pin.getFrameJacobian(m, d, fid, _LOCAL),
+            pin.getFrameVelocity(m, d, fid, _LOCAL).angular,
+            pin.getFrameAcceleration(m, d, fid, _LOCAL).angular,
+        )
 
     def _damping2(self, sigma: float) -> float:
         """ρ² = ρ_max² (1 − (σ/σ0)²)² for σ < σ0, else 0 (C¹ at σ0)."""
@@ -1195,6 +1217,33 @@ class Manipulator:
             return 0.0
         t = 1.0 - (sigma / s0) ** 2
         return self._rho_max * self._rho_max * t * t
+
+    def _rho2(self, s: EndLinkState, tr: float, det_a: float) -> float:
+        """ρ² for the state ``s`` (warns once below σ0); σ_min is computed only if needed.
+
+        Cheap exact test first (tr = tr A, det_a = det A, A = J Jᵀ): λ_min(A) >=
+        det A / (λ1 λ2) >= 4 det A / tr(A)², so 4 det A >= σ0² tr(A)² proves
+        σ_min >= σ0 (no damping) without eigenvalues.
+        """
+        self._last_state = s
+        s0 = self._sigma0
+        if 4.0 * det_a >= s0 * s0 * tr * tr:
+            self._warn_armed = True
+            return 0.0
+        sigma = s.singularity
+        if sigma < s0:
+            if self._warn_armed:
+                self._warn_armed = False
+                warnings.warn(
+                    f"{self.name}: angular Jacobian near singular at frame {self.frame!r}: "
+                    f"σ_min = {sigma:.3g} < singularity_threshold = {s0:g}; "
+                    "joint_accelerations uses damped least squares",
+                    SingularityWarning,
+                    stacklevel=3,
+                )
+            return self._damping2(sigma)
+        self._warn_armed = True
+        return 0.0
 
     def joint_accelerations(
         self,
@@ -1212,7 +1261,8 @@ class Manipulator:
         kinematics of :meth:`end_link` for the same (q, q̇). Records
         :attr:`last_singularity` and issues :class:`SingularityWarning` once
         when σ_min drops below ``singularity_threshold`` (re-armed when it
-        rises above again).
+        rises above again). :meth:`joint_accelerations_reference` is the same
+        map written with numpy (tests keep both equal).
 
         Args:
             q: controlled joint positions, shape (n,) [rad or m].
@@ -1244,35 +1294,29 @@ class Manipulator:
             )
         elif frame != "body":
             raise InvalidValueError(f"frame: expected 'body' or 'inertial', got {frame!r}")
+        return np.array(self._solve(s, qa, dqa, e0, e1, e2))
+
+    def _solve(
+        self, s: EndLinkState, qa: FloatArray, dqa: FloatArray, e0: float, e1: float, e2: float
+    ) -> list[float]:
+        """Q̈ (a list) for b = ε_X − J̇_X q̇ at state ``s``; plain floats throughout."""
         d0, d1, d2 = s.drift_body.tolist()
         b0, b1, b2 = e0 - d0, e1 - d1, e2 - d2
-
-        sigma = s.singularity
-        self._last_singularity = sigma
-        if sigma < self._sigma0:
-            if self._warn_armed:
-                self._warn_armed = False
-                warnings.warn(
-                    f"{self.name}: angular Jacobian near singular at frame {self.frame!r}: "
-                    f"σ_min = {sigma:.3g} < singularity_threshold = {self._sigma0:g}; "
-                    "joint_accelerations uses damped least squares",
-                    SingularityWarning,
-                    stacklevel=2,
-                )
-            rho2 = self._damping2(sigma)
-        else:
-            self._warn_armed = True
-            rho2 = 0.0
-
-        a00, a01, a02, a11, a12, a22, jl = self._aux
+        jr0, jr1, jr2 = s.jac_body.tolist()
         if self._n == 3:
+            (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = jr0, jr1, jr2
+            c00 = j11 * j22 - j12 * j21
+            c01 = j12 * j20 - j10 * j22
+            c02 = j10 * j21 - j11 * j20
+            det_j = j00 * c00 + j01 * c01 + j02 * c02
+            tr = (
+                j00 * j00 + j01 * j01 + j02 * j02
+                + j10 * j10 + j11 * j11 + j12 * j12
+                + j20 * j20 + j21 * j21 + j22 * j22
+            )  # fmt: skip
+            rho2 = self._rho2(s, tr, det_j * det_j)
             if rho2 == 0.0:
                 # q̈ = J⁻¹ b = adj(J) b / det J  (for the wrist: (3.10) / (3.11))
-                (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = jl
-                c00 = j11 * j22 - j12 * j21
-                c01 = j12 * j20 - j10 * j22
-                c02 = j10 * j21 - j11 * j20
-                det_j = j00 * c00 + j01 * c01 + j02 * c02
                 if det_j == 0.0:
                     raise SingularConfigurationError(
                         "joint_accelerations: det J = 0 with damping off "
@@ -1281,28 +1325,111 @@ class Manipulator:
                         threshold=self._sigma0,
                     )
                 k = 1.0 / det_j
-                return np.array(
-                    (
-                        (c00 * b0 + (j02 * j21 - j01 * j22) * b1 + (j01 * j12 - j02 * j11) * b2)
-                        * k,
-                        (c01 * b0 + (j00 * j22 - j02 * j20) * b1 + (j02 * j10 - j00 * j12) * b2)
-                        * k,
-                        (c02 * b0 + (j01 * j20 - j00 * j21) * b1 + (j00 * j11 - j01 * j10) * b2)
-                        * k,
-                    )
-                )
+                return [
+                    (c00 * b0 + (j02 * j21 - j01 * j22) * b1 + (j01 * j12 - j02 * j11) * b2) * k,
+                    (c01 * b0 + (j00 * j22 - j02 * j20) * b1 + (j02 * j10 - j00 * j12) * b2) * k,
+                    (c02 * b0 + (j01 * j20 - j00 * j21) * b1 + (j00 * j11 - j01 * j10) * b2) * k,
+                ]
             # damped: q̈ = Jᵀ (J Jᵀ + ρ² I)⁻¹ b
-            y = _solve_sym3(a00 + rho2, a01, a02, a11 + rho2, a12, a22 + rho2, b0, b1, b2)
-            out3: FloatArray = s.jac_body.T @ np.array(y)
-            return out3
+            a00, a01, a02, a11, a12, a22, _ = s._symmetric()
+            y0, y1, y2 = _solve_sym3(a00 + rho2, a01, a02, a11 + rho2, a12, a22 + rho2, b0, b1, b2)
+            return [
+                j00 * y0 + j10 * y1 + j20 * y2,
+                j01 * y0 + j11 * y1 + j21 * y2,
+                j02 * y0 + j12 * y1 + j22 * y2,
+            ]
         # Redundant: q̈ = z + J⁺ (b − J z), z = −K_p (q − q_posture) − K_d q̇
-        jb = s.jac_body
-        z = -self._kp * (qa - self._posture) - self._kd * dqa
-        jz0, jz1, jz2 = (jb @ z).tolist()
-        y = _solve_sym3(
+        a00, a01, a02, a11, a12, a22, det_a = s._symmetric()
+        rho2 = self._rho2(s, a00 + a11 + a22, det_a)
+        kp, kd = self._kp, self._kd
+        z: list[float] = []
+        jz0 = jz1 = jz2 = 0.0
+        for qi, pi, vi, c0, c1, c2 in zip(
+            qa.tolist(), self._posture_list, dqa.tolist(), jr0, jr1, jr2, strict=True
+        ):
+            zi = -kp * (qi - pi) - kd * vi
+            z.append(zi)
+            jz0 += c0 * zi
+            jz1 += c1 * zi
+            jz2 += c2 * zi
+        y0, y1, y2 = _solve_sym3(
             a00 + rho2, a01, a02, a11 + rho2, a12, a22 + rho2, b0 - jz0, b1 - jz1, b2 - jz2
         )
-        out: FloatArray = z + jb.T @ np.array(y)
+        return [
+            zi + c0 * y0 + c1 * y1 + c2 * y2
+            for zi, c0, c1, c2 in zip(z, jr0, jr1, jr2, strict=True)
+        ]
+
+    # ------------------------------------------------------------------
+    # Reference implementation (clear, slow; the fast paths are tested against it)
+    # ------------------------------------------------------------------
+
+    def end_link_reference(self, q: Any, dq: Any, lam_ref: Any = None) -> EndLinkState:
+        """:meth:`end_link` written plainly (reference for tests; no caching, no sign state).
+
+        Pinocchio calls: ``forwardKinematics(q, q̇, 0)``, ``updateFramePlacements``,
+        ``computeJointJacobians``, ``getFrameJacobian`` in ``LOCAL`` and
+        ``LOCAL_WORLD_ALIGNED``, ``getFrameVelocity`` and
+        ``getFrameClassicalAcceleration`` in both frames. λ from
+        :func:`manipquat.quaternion.from_matrix` (sign: λ·``lam_ref`` >= 0, default
+        w >= 0); σ_min from ``numpy.linalg.svd``. Does not touch the cached state
+        or the sign reference of :meth:`end_link`.
+        """
+        qa = self._joint_vector(q, "q")
+        dqa = self._joint_vector(dq, "dq")
+        m = self.model
+        d = m.createData()
+        fid = self.frame_id
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        pin.forwardKinematics(m, d, self._coords.to_pin(qa), dqa, np.zeros(self._n))
+        pin.updateFramePlacements(m, d)
+        pin.computeJointJacobians(m, d)
+        rot = np.array(d.oMf[fid].rotation)
+        lam = quat.from_matrix(rot)
+        if lam_ref is not None and float(lam @ np.asarray(lam_ref, dtype=float)) < 0.0:
+            lam = -lam
+        jb = np.array(pin.getFrameJacobian(m, d, fid, _LOCAL)[3:])
+        return EndLinkState(
+            lam=lam,
+            rotation=rot,
+            omega_body=np.array(pin.getFrameVelocity(m, d, fid, _LOCAL).angular),
+            omega_inertial=np.array(pin.getFrameVelocity(m, d, fid, lwa).angular),
+            jac_body=jb,
+            jac_inertial=np.array(pin.getFrameJacobian(m, d, fid, lwa)[3:]),
+            drift_body=np.array(pin.getFrameClassicalAcceleration(m, d, fid, _LOCAL).angular),
+            drift_inertial=np.array(pin.getFrameClassicalAcceleration(m, d, fid, lwa).angular),
+            singularity=float(np.linalg.svd(jb, compute_uv=False).min()),
+        )
+
+    def joint_accelerations_reference(
+        self, q: Any, dq: Any, eps: Any, frame: Literal["body", "inertial"] = "body"
+    ) -> FloatArray:
+        """:meth:`joint_accelerations` written with numpy (reference for tests; no warnings).
+
+        b = ε − J̇ q̇ in the chosen frame; ρ² from σ_min (SVD); n = 3:
+        ``np.linalg.solve(J, b)`` (ρ = 0) or Jᵀ (J Jᵀ + ρ² I)⁻¹ b; n > 3:
+        z + J⁺ (b − J z) with J⁺ = Jᵀ (J Jᵀ + ρ² I)⁻¹.
+        """
+        s = self.end_link_reference(q, dq)
+        qa = self._joint_vector(q, "q")
+        dqa = self._joint_vector(dq, "dq")
+        e = v.vec3_exact(eps, "eps")
+        if frame == "body":
+            jac, b = s.jac_body, e - s.drift_body
+        elif frame == "inertial":
+            jac, b = s.jac_inertial, e - s.drift_inertial
+        else:
+            raise InvalidValueError(f"frame: expected 'body' or 'inertial', got {frame!r}")
+        rho2 = self._damping2(s.singularity)
+        if self._n == 3 and rho2 == 0.0:
+            sol: FloatArray = np.asarray(np.linalg.solve(jac, b), dtype=np.float64)
+            return sol
+        pinv = jac.T @ np.linalg.inv(jac @ jac.T + rho2 * np.eye(3))
+        if self._n == 3:
+            damped: FloatArray = pinv @ b
+            return damped
+        z = -self._kp * (qa - self._posture) - self._kd * dqa
+        out: FloatArray = z + pinv @ (b - jac @ z)
         return out
 
 

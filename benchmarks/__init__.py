@@ -1,0 +1,1 @@
+"""Benchmarks of manipquat (run: python -m benchmarks.run)."""

@@ -1,0 +1,459 @@
+"""Run every manipquat benchmark, print one table, write it as JSON.
+
+Usage (from the repository root)::
+
+    python -m benchmarks.run            # all benchmarks, ~1-2 min
+    python -m benchmarks.run --quick    # fewer samples
+    python -m benchmarks.run --json out.json
+
+Per-step figures are medians and p99 of single-iteration timings
+(``time.perf_counter_ns``). Ratios are measured side by side in the same run:
+the compared callables are interleaved round-robin, so machine load affects
+both alike. Every figure is stored with the machine it ran on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+if str(HERE.parent) not in sys.path:  # `python benchmarks/run.py` from the root
+    sys.path.insert(0, str(HERE.parent))
+
+from benchmarks import baselines  # noqa: E402
+
+TARGETS = {
+    "step_wrist_us": 8.0,
+    "step_ur5_us": 12.0,
+    "rtf_wrist": 80.0,
+    "rtf_ur5": 60.0,
+    "batch_body_steps_per_s": 1e7,
+    "ratio_vs_pink": 8.0,
+    "ratio_vs_numpy": 8.0,
+}
+
+
+def machine() -> dict[str, Any]:
+    """Platform, CPU, cores, versions and load average."""
+    import pinocchio as pin
+
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = os.getloadavg()
+    except OSError:
+        load = (float("nan"),) * 3
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "pinocchio": pin.__version__,
+        "loadavg": [round(x, 2) for x in load],
+        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+def interleaved(fns: dict[str, Callable[[], Any]], n: int, warm: int = 200) -> dict[str, Any]:
+    """Time each callable n times, round-robin; returns median/p99 [µs] per name."""
+    for f in fns.values():
+        for _ in range(warm):
+            f()
+    samples: dict[str, list[int]] = {k: [] for k in fns}
+    items = list(fns.items())
+    clock = time.perf_counter_ns
+    for _ in range(n):
+        for name, f in items:
+            t0 = clock()
+            f()
+            samples[name].append(clock() - t0)
+    out = {}
+    for name, s in samples.items():
+        a = np.sort(np.array(s, dtype=float)) / 1000.0
+        out[name] = {
+            "median_us": float(np.median(a)),
+            "p99_us": float(a[int(0.99 * (len(a) - 1))]),
+            "n": len(a),
+        }
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Per-step benchmarks
+# ---------------------------------------------------------------------------
+
+
+def _robot(name: str) -> Any:
+    from manipquat import Manipulator
+
+    return Manipulator.wrist() if name == "wrist" else Manipulator.from_example_robot_data(name)
+
+
+def step_benchmarks(name: str, n: int) -> dict[str, Any]:
+    """User-loop step, its parts, the proposed controller kernel, and the baselines."""
+    import pinocchio as pin
+
+    from manipquat import OrientationController
+    from manipquat.fastsim import FastController, FastLoop
+    from manipquat.program import PlaneEulerTurn
+
+    m = _robot(name)
+    q0 = m.reference_q + 0.1 if name != "wrist" else np.array([0.3, 0.2, -0.4])
+    dq0 = np.full(m.nq, 0.2)
+    lam0 = m.end_link(q0, dq0).lam
+    prog = PlaneEulerTurn.about_axis([0.3, 0.4, 1.0], 1.0, 2.0, start=lam0)
+    dt = 1e-3
+    # A trajectory of distinct states (so no call hits a cache of the previous one).
+    rng = np.random.default_rng(0)
+    total = 4 * (n + 400)
+    qs = [q0 + 1e-3 * rng.standard_normal(m.nq) for _ in range(512)]
+    dqs = [dq0 + 1e-3 * rng.standard_normal(m.nq) for _ in range(512)]
+    del total
+
+    ctrl = OrientationController(prog, 4.0, 8.0)
+    ctrl.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
+    ctrl2 = OrientationController(prog, 4.0, 8.0)
+    ctrl2.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
+    fc = FastController(ctrl2)
+    ctrl4 = OrientationController(prog, 4.0, 8.0)
+    ctrl4.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
+    loop = FastLoop(m, ctrl4)
+    backend = loop.backend
+    st = {"i": 0, "t": 0.0, "tf": 0.0}
+
+    def nxt() -> tuple[Any, Any]:
+        i = st["i"] = (st["i"] + 1) & 511
+        return qs[i], dqs[i]
+
+    def next_t() -> float:
+        st["tl"] = st.get("tl", 0.0) + dt
+        return st["tl"]
+
+    def user_loop() -> None:  # the documented loop, OrientationController.update as is
+        q, dq = nxt()
+        s = m.end_link(q, dq)
+        st["t"] += dt
+        eps = ctrl.update(st["t"], s.lam, s.omega_body, dt)
+        m.joint_accelerations(q, dq, eps)
+
+    def user_loop_fast_ctrl() -> None:  # same loop, proposed float controller kernel
+        q, dq = nxt()
+        s = m.end_link(q, dq)
+        st["tf"] += dt
+        eps = fc.update(st["tf"], s.lam.tolist(), s.omega_body.tolist(), dt)
+        m.joint_accelerations(q, dq, np.array(eps))
+
+    def kin_and_map() -> None:
+        q, dq = nxt()
+        m.end_link(q, dq)
+        m.joint_accelerations(q, dq, np.array((0.1, 0.2, 0.3)))
+
+    def end_link() -> None:
+        q, dq = nxt()
+        m.end_link(q, dq)
+
+    md, d, fid = m.model, m.data, m.frame_id
+    z = np.zeros(m.nq)
+    loc = pin.ReferenceFrame.LOCAL
+
+    def bare_pinocchio() -> None:  # the leanest Pinocchio sequence the step needs
+        q, dq = nxt()
+        pin.forwardKinematics(md, d, q, dq, z)
+        pin.updateFramePlacement(md, d, fid)
+        pin.computeJointJacobians(md, d)
+        pin.getFrameJacobian(md, d, fid, loc)
+        pin.getFrameVelocity(md, d, fid, loc)
+        pin.getFrameAcceleration(md, d, fid, loc)
+
+    tt = {"t": 0.0}
+    ctrl3 = OrientationController(prog, 4.0, 8.0)
+    ctrl3.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
+
+    def ctrl_update() -> None:
+        tt["t"] += dt
+        ctrl3.update(tt["t"], lam0, dq0[:3], dt)
+
+    fns: dict[str, Callable[[], Any]] = {
+        "bare_pinocchio": bare_pinocchio,
+        "end_link": end_link,
+        "end_link+joint_accelerations": kin_and_map,
+        "user_loop (ctrl.update as is)": user_loop,
+        "user_loop (FastController)": user_loop_fast_ctrl,
+        f"FastLoop.step (fused, {backend})": lambda: loop.step(next_t(), *nxt(), dt),
+    }
+    nb = baselines.NumpyStep(m.model, m.frame_id, prog, 4.0, 8.0, q0, dq0)
+    fns["numpy baseline step"] = lambda: nb.step(*nxt(), dt)
+    if name != "wrist":
+        try:
+            pk = baselines.PinkStep(m.model, m.frame, q0, lam0)
+            fns["pink solve_ik step"] = lambda: pk.step(nxt()[0], dt)
+        except ImportError:
+            pass
+    res = interleaved(fns, n)
+    # ctrl.update alone, and its parts (not interleaved: it dominates and is the subject)
+    res.update(interleaved({"ctrl.update": ctrl_update}, max(n // 4, 500)))
+    res.update(controller_breakdown(prog, lam0, max(n // 4, 500)))
+    return res
+
+
+def controller_breakdown(prog: Any, lam0: Any, n: int) -> dict[str, Any]:
+    """What OrientationController.update spends its time on (parts timed separately)."""
+    from manipquat import OrientationController
+    from manipquat import _validate as v
+    from manipquat.laws import _body_frame
+
+    c = OrientationController(prog, 4.0, 8.0)
+    om = np.array([0.1, 0.2, 0.3])
+    c.reset(0.0, lam0, om)
+    ps = c.program_state(0.5)
+    st = c.state
+    y0 = np.concatenate((lam0, om, [1.0, 0.0]))
+    out = _body_frame(ps, lam0, om, 1.0, 0.0, 4.0, 8.0)
+
+    def validation() -> None:
+        v.time(0.5, "t")
+        v.positive_time(1e-3, "dt")
+        v.vec3_exact(om, "omega")
+        a = v.quat_exact(lam0, "lam")
+        a / np.sqrt(float(a @ a))
+
+    parts = {
+        "ctrl part: input validation": validation,
+        "ctrl part: program.at (x4 per update)": lambda: c.program_state(0.5),
+        "ctrl part: law _body_frame (x4 per update)": lambda: _body_frame(
+            ps, lam0, om, 1.0, 0.0, 4.0, 8.0
+        ),
+        "ctrl part: _rhs stage (x3 per update)": lambda: c._rhs(0.5, y0, out.eps),
+        "ctrl part: ControllerState + checks": lambda: (
+            np.isfinite(y0).all(),
+            type(st)(t=0.5, tensor=1.0, omega0=0.0, sign=1, lam=lam0),
+        ),
+    }
+    return interleaved(parts, n)
+
+
+# ---------------------------------------------------------------------------
+# Simulation and batch
+# ---------------------------------------------------------------------------
+
+
+def rtf_benchmarks(name: str, repeats: int) -> dict[str, Any]:
+    """Real-time factor of a 10 s run at 1 kHz: simulate_fast, and simulate(sampled) for 1 s."""
+    from manipquat import OrientationController, simulate
+    from manipquat.fastsim import simulate_fast
+    from manipquat.program import PlaneEulerTurn
+
+    m = _robot(name)
+    q0 = m.reference_q + 0.1 if name != "wrist" else np.array([0.3, 0.2, -0.4])
+    dq0 = np.full(m.nq, 0.1)
+    prog = PlaneEulerTurn.about_axis([0.3, 0.4, 1.0], 1.0, 2.0, start=m.end_link(q0, dq0).lam)
+
+    def run(backend: str) -> float:
+        t = time.perf_counter()
+        simulate_fast(m, OrientationController(prog, 4.0, 8.0), q0, dq0, duration=10.0, dt=1e-3,
+                      backend=backend)  # fmt: skip
+        return time.perf_counter() - t
+
+    backends = ["python"]
+    try:
+        import numba  # noqa: F401
+
+        backends.append("numba")
+        simulate_fast(m, OrientationController(prog, 4.0, 8.0), q0, dq0, duration=0.01,
+                      backend="numba")  # compile or load the cached kernel  # fmt: skip
+    except ImportError:
+        pass
+    walls: dict[str, list[float]] = {b: [] for b in backends}
+    ref = []
+    for _ in range(repeats):
+        for b in backends:
+            walls[b].append(run(b))
+        t = time.perf_counter()
+        simulate(m, OrientationController(prog, 4.0, 8.0), q0, dq0, duration=1.0, dt=1e-3,
+                 mode="sampled")  # fmt: skip
+        ref.append((time.perf_counter() - t) * 10.0)
+    wr = float(np.median(ref))
+    out: dict[str, Any] = {"simulate(sampled) rtf": 10.0 / wr}
+    for b in backends:
+        w = float(np.median(walls[b]))
+        out[f"simulate_fast[{b}] rtf"] = 10.0 / w
+        out[f"simulate_fast[{b}] us_per_step"] = w / 10_000 * 1e6
+    best = max(out[f"simulate_fast[{b}] rtf"] for b in backends)
+    out["simulate_fast rtf"] = best
+    out["speedup"] = best * wr / 10.0
+    return out
+
+
+def batch_benchmark(n_bodies: int, steps: int) -> dict[str, Any]:
+    """Body-steps per second of BatchEngine.step (RK4 of law (3.3)) at N bodies."""
+    from manipquat import quaternion as Q
+    from manipquat.batch import BatchEngine, PlaneEulerTurnBatch
+
+    rng = np.random.default_rng(1)
+    n = n_bodies
+    progs = PlaneEulerTurnBatch(
+        Q.normalize(rng.normal(size=(n, 4))),
+        rng.normal(size=(n, 3)),
+        rng.uniform(0.3, 2.5, n),
+        rng.uniform(0.5, 2.0, n),
+    )
+    eng = BatchEngine(progs, rng.uniform(2, 6, n), rng.uniform(3, 12, n),
+                      Q.normalize(rng.normal(size=(n, 4))))  # fmt: skip
+    for _ in range(5):
+        eng.step(1e-3)
+    ts = []
+    for _ in range(steps):
+        t0 = time.perf_counter_ns()
+        eng.step(1e-3)
+        ts.append(time.perf_counter_ns() - t0)
+    a = np.sort(np.array(ts, dtype=float)) / 1e3
+    med = float(np.median(a))
+    # the straightforward numpy alternative: a Python loop over bodies with np ops
+    nb = baselines.numpy_batch_step_us(progs, eng, 50)
+    out = {
+        "N": n,
+        "numpy step_median_us": med,
+        "numpy step_p99_us": float(a[int(0.99 * (len(a) - 1))]),
+        "numpy body_steps_per_s": n / (med * 1e-6),
+        "per-body numpy loop body_steps_per_s": 1e6 / nb,
+    }
+    try:
+        from manipquat.batch import simulate_batch
+
+        lam0 = Q.normalize(rng.normal(size=(n, 4)))
+        simulate_batch(progs, 4.0, 8.0, lam0, duration=0.01, backend="numba")  # compile/load
+        walls = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            simulate_batch(progs, 4.0, 8.0, lam0, duration=1.0, dt=1e-3, backend="numba")
+            walls.append(time.perf_counter() - t0)
+        w = float(np.median(walls))
+        out["numba simulate_batch 1000 steps wall_s"] = w
+        out["numba body_steps_per_s"] = n * 1000 / w
+    except Exception as exc:  # numba is optional
+        out["numba"] = f"unavailable: {exc}"
+    out["body_steps_per_s"] = max(out["numpy body_steps_per_s"],
+                                  out.get("numba body_steps_per_s", 0.0))  # fmt: skip
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Main
+# ---------------------------------------------------------------------------
+
+
+def _fmt_table(results: dict[str, Any]) -> str:
+    lines = []
+    w = 46
+    for robot in ("wrist", "ur5"):
+        r = results["step"][robot]
+        lines.append(f"\n== one control step, {robot} (µs)")
+        lines.append(f"{'':{w}} {'median':>9} {'p99':>9}")
+        for k, val in r.items():
+            lines.append(f"{k:{w}} {val['median_us']:9.2f} {val['p99_us']:9.2f}")
+    lines.append("\n== closed-loop simulation, 10 s at 1 kHz")
+    for robot in ("wrist", "ur5"):
+        r = results["rtf"][robot]
+        parts = [f"{k.split(' ')[0]} {v:6.1f}x" for k, v in r.items() if k.endswith("] rtf")]
+        lines.append(
+            f"{robot:6} RTF " + "   ".join(parts)
+            + f"   simulate(sampled) {r['simulate(sampled) rtf']:5.1f}x   "
+            f"best speed-up {r['speedup']:5.1f}x"
+        )  # fmt: skip
+    b = results["batch"]
+    lines.append(
+        f"\n== batch, N = {b['N']} (RK4 of law (3.3), body-steps/s)\n"
+        f"numpy engine: step {b['numpy step_median_us']:.0f} µs (p99 "
+        f"{b['numpy step_p99_us']:.0f}) = {b['numpy body_steps_per_s']:.3g}\n"
+        f"numba kernel: {b.get('numba body_steps_per_s', float('nan')):.3g}\n"
+        f"per-body numpy loop (what a user writes): "
+        f"{b['per-body numpy loop body_steps_per_s']:.3g}"
+    )
+    lines.append("\n== targets")
+    for k, (val, tgt, ok) in results["targets"].items():
+        lines.append(f"{k:42} {val:12.4g}  target {tgt:10.4g}  {'met' if ok else 'MISSED'}")
+    return "\n".join(lines)
+
+
+def _fused(r: dict[str, Any]) -> float:
+    return float(next(v["median_us"] for k, v in r.items() if k.startswith("FastLoop.step")))
+
+
+def _targets(res: dict[str, Any]) -> dict[str, tuple[float, float, bool]]:
+    out: dict[str, tuple[float, float, bool]] = {}
+    for robot in ("wrist", "ur5"):
+        r = res["step"][robot]
+        tgt = TARGETS[f"step_{robot}_us"]
+        for label, val in (
+            ("documented loop", r["user_loop (ctrl.update as is)"]["median_us"]),
+            ("loop w/ FastController", r["user_loop (FastController)"]["median_us"]),
+            ("FastLoop.step", _fused(r)),
+        ):
+            out[f"step_{robot}_us ({label})"] = (val, tgt, val <= tgt)
+        # the load-independent form of the target: at most 2x the bare Pinocchio calls
+        rb = _fused(r) / r["bare_pinocchio"]["median_us"]
+        out[f"step_{robot} FastLoop / bare Pinocchio"] = (rb, 2.0, rb <= 2.0)
+        rd = r["user_loop (ctrl.update as is)"]["median_us"] / r["bare_pinocchio"]["median_us"]
+        out[f"step_{robot} documented loop / bare Pinocchio"] = (rd, 2.0, rd <= 2.0)
+        rtf = res["rtf"][robot]["simulate_fast rtf"]
+        out[f"rtf_{robot}"] = (rtf, TARGETS[f"rtf_{robot}"], rtf >= TARGETS[f"rtf_{robot}"])
+    ur = res["step"]["ur5"]
+    if "pink solve_ik step" in ur:
+        rp = ur["pink solve_ik step"]["median_us"] / _fused(ur)
+        out["ratio pink/FastLoop (ur5)"] = (rp, TARGETS["ratio_vs_pink"],
+                                            rp >= TARGETS["ratio_vs_pink"])  # fmt: skip
+    for robot in ("wrist", "ur5"):
+        r = res["step"][robot]
+        rn = r["numpy baseline step"]["median_us"] / _fused(r)
+        out[f"ratio numpy/FastLoop ({robot})"] = (rn, TARGETS["ratio_vs_numpy"],
+                                                 rn >= TARGETS["ratio_vs_numpy"])  # fmt: skip
+    b = res["batch"]["body_steps_per_s"]
+    out["batch_body_steps_per_s"] = (b, TARGETS["batch_body_steps_per_s"],
+                                     b >= TARGETS["batch_body_steps_per_s"])  # fmt: skip
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run all benchmarks; print the table; write JSON. Returns 0."""
+    p = argparse.ArgumentParser(prog="manipquat bench", description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="fewer samples")
+    p.add_argument("--json", default=str(HERE / "results.json"), help="output JSON path")
+    ns = p.parse_args(argv)
+    n = 3000 if ns.quick else 20000
+    results: dict[str, Any] = {"machine": machine(), "step": {}, "rtf": {}}
+    for robot in ("wrist", "ur5"):
+        print(f"step benchmarks: {robot} ...", file=sys.stderr)
+        results["step"][robot] = step_benchmarks(robot, n)
+    for robot in ("wrist", "ur5"):
+        print(f"simulation: {robot} ...", file=sys.stderr)
+        results["rtf"][robot] = rtf_benchmarks(robot, 1 if ns.quick else 3)
+    print("batch ...", file=sys.stderr)
+    results["batch"] = batch_benchmark(10_000, 20 if ns.quick else 100)
+    results["targets"] = _targets(results)
+    results["machine"]["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
+    print(json.dumps(results["machine"]))
+    print(_fmt_table(results))
+    Path(ns.json).write_text(json.dumps(results, indent=2))
+    print(f"\nwritten: {ns.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,243 @@
+"""The lean paths give the numbers of the clear reference paths (1e-12).
+
+* Manipulator.end_link / joint_accelerations (lazy inertial parts, σ_min only
+  when needed, plain-float solves) against end_link_reference /
+  joint_accelerations_reference (direct Pinocchio calls in both frames,
+  quaternion.from_matrix, numpy SVD and solves);
+* fastsim.FastController against OrientationController.update;
+* fastsim.simulate_fast against simulate(mode="sampled").
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import warnings
+
+import numpy as np
+import pytest
+
+from manipquat import Manipulator, OrientationController, RigidBody, simulate
+from manipquat import quaternion as Q
+from manipquat.exceptions import ConfigError, SingularityWarning
+from manipquat.fastsim import FastController, FastLoop, simulate_fast
+from manipquat.manipulator import _sym_of
+from manipquat.program import ConstantOrientation, PlaneEulerTurn, precessing_spin
+
+TOL = 1e-12
+FIELDS = (
+    "rotation",
+    "omega_body",
+    "omega_inertial",
+    "jac_body",
+    "jac_inertial",
+    "drift_body",
+    "drift_inertial",
+)
+
+
+@pytest.fixture(scope="module")
+def robots():
+    return {
+        "wrist": Manipulator.wrist(),
+        "ur5": Manipulator.from_example_robot_data("ur5"),
+        "panda": Manipulator.from_example_robot_data("panda"),
+    }
+
+
+def _states(m, rng, n, spread=0.8):
+    q = np.clip(
+        m.reference_q + rng.uniform(-spread, spread, (n, m.nq)), m.lower + 0.05, m.upper - 0.05
+    )
+    return q, rng.uniform(-1.5, 1.5, (n, m.nq))
+
+
+@pytest.mark.parametrize("name", ["wrist", "ur5", "panda"])
+def test_end_link_equals_reference(robots, name):
+    """Every field of the lean end_link equals the plain reference (both frames, λ, σ_min)."""
+    m = robots[name]
+    qs, dqs = _states(m, np.random.default_rng(11), 60)
+    for q, dq in zip(qs, dqs, strict=True):
+        s = m.end_link(q, dq)
+        r = m.end_link_reference(q, dq, lam_ref=s.lam)
+        np.testing.assert_allclose(s.lam, r.lam, atol=TOL, rtol=0)
+        for f in FIELDS:
+            np.testing.assert_allclose(getattr(s, f), getattr(r, f), atol=TOL, rtol=0, err_msg=f)
+        np.testing.assert_allclose(s.singularity, r.singularity, atol=1e-9 if m.nq > 3 else TOL)
+
+
+@pytest.mark.parametrize("name", ["wrist", "ur5", "panda"])
+@pytest.mark.parametrize("frame", ["body", "inertial"])
+def test_joint_accelerations_equal_reference(robots, name, frame):
+    """Q̈ of the float kernel = the numpy reference, undamped and damped (near singular)."""
+    m = robots[name]
+    rng = np.random.default_rng(12)
+    qs, dqs = _states(m, rng, 40)
+    if name == "wrist":  # include the damped band around gimbal lock (β -> π/2)
+        qs[:15, 1] = np.pi / 2 + rng.uniform(-0.004, 0.004, 15)
+    for q, dq in zip(qs, dqs, strict=True):
+        eps = rng.uniform(-3, 3, 3)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SingularityWarning)
+            got = m.joint_accelerations(q, dq, eps, frame=frame)
+        ref = m.joint_accelerations_reference(q, dq, eps, frame=frame)
+        # relative to the size of q̈ (large in the damped band near gimbal lock)
+        scale = max(1.0, float(np.abs(ref).max()))
+        np.testing.assert_allclose(got, ref, atol=TOL * scale, rtol=0)
+
+
+def test_damping_bound_never_skips_a_needed_damping():
+    """4 det A >= σ0² tr(A)² implies σ_min(J) >= σ0 (the cheap test of _rho2), random J."""
+    rng = np.random.default_rng(13)
+    s0 = 0.05
+    for _ in range(3000):
+        n = int(rng.integers(3, 8))
+        j = rng.normal(size=(3, n)) * 10.0 ** rng.uniform(-2, 0.5)
+        if rng.random() < 0.5:
+            j[2] = j[0] + 10.0 ** rng.uniform(-4, 0) * rng.normal(size=n)
+        a00, _, _, a11, _, a22, det_a = _sym_of(j)
+        tr = a00 + a11 + a22
+        if 4.0 * det_a >= s0 * s0 * tr * tr:
+            assert np.linalg.svd(j, compute_uv=False).min() >= s0 * (1 - 1e-12)
+
+
+def test_last_singularity_is_exact(robots):
+    """last_singularity reports σ_min of the last solve even when the cheap test skipped it."""
+    m = robots["ur5"]
+    q, dq = _states(m, np.random.default_rng(14), 1)
+    m.joint_accelerations(q[0], dq[0], np.ones(3))
+    ref = np.linalg.svd(m.end_link_reference(q[0], dq[0]).jac_body, compute_uv=False).min()
+    np.testing.assert_allclose(m.last_singularity, ref, rtol=1e-9)
+
+
+@pytest.mark.parametrize("frame", ["body", "inertial"])
+def test_fast_controller_equals_orientation_controller(frame):
+    """FastController.update = OrientationController.update (ε and states), with a sign flip."""
+    rng = np.random.default_rng(15)
+    lam0 = Q.normalize(rng.normal(size=4))
+    for prog in (
+        PlaneEulerTurn.about_axis([0.2, 0.5, 1.0], 2.0, 1.0, start=-lam0, t0=0.05),
+        precessing_spin(),
+        ConstantOrientation(Q.normalize(rng.normal(size=4))),
+    ):
+        a = OrientationController(prog, 3.0, 9.0, frame)
+        b = OrientationController(prog, 3.0, 9.0, frame)
+        om0 = rng.normal(size=3)
+        a.reset(0.0, lam0, om0)
+        b.reset(0.0, lam0, om0)
+        fc = FastController(b)
+        lam, dt = lam0.copy(), 2e-3
+        for i in range(300):
+            t = i * dt
+            om = om0 + 0.1 * np.sin(t + np.arange(3))
+            lam = Q.normalize(lam + 0.01 * rng.normal(size=4))
+            ea = a.update(t, lam, om, dt)
+            eb = fc.update(t, lam.tolist(), om.tolist(), dt)
+            np.testing.assert_allclose(eb, ea, atol=TOL, rtol=0)
+        np.testing.assert_allclose([fc.tensor, fc.omega0], [a.tensor, a.omega0], atol=TOL)
+        assert a.sign == b.sign
+
+
+CASES = [("wrist", "body"), ("wrist", "inertial"), ("ur5", "body"), ("ur5", "inertial"),
+         ("panda", "body"), ("rigid", "body"), ("rigid", "inertial")]  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "frame"), CASES)
+def test_simulate_fast_equals_sampled_simulate(robots, name, frame):
+    """simulate_fast = simulate(mode="sampled", control_dt=dt) array by array (1e-12)."""
+    rng = np.random.default_rng(16)
+    if name == "rigid":
+        plant, q0, dq0 = RigidBody(), Q.normalize(rng.normal(size=4)), 0.3 * rng.normal(size=3)
+        lam0 = q0
+    else:
+        plant = robots[name]
+        q0, dq0 = plant.reference_q + 0.1, np.full(plant.nq, 0.1)
+        lam0 = plant.end_link_reference(q0, dq0).lam
+    prog = PlaneEulerTurn.about_axis([0.3, 0.4, 1.0], 1.0, 0.6, start=lam0)
+    a = simulate(plant, OrientationController(prog, 4.0, 8.0, frame), q0, dq0, duration=0.8,
+                 dt=1e-3, mode="sampled")  # fmt: skip
+    b = simulate_fast(plant, OrientationController(prog, 4.0, 8.0, frame), q0, dq0,
+                      duration=0.8, dt=1e-3, backend="python")  # fmt: skip
+    for f in ("t", "q", "dq", "ddq", "lam", "lam_prog", "mu", "mu_body", "omega", "eps",
+              "tensor", "omega0"):  # fmt: skip
+        np.testing.assert_allclose(getattr(b, f), getattr(a, f), atol=TOL, rtol=0, err_msg=f)
+    np.testing.assert_allclose(b.singularity, a.singularity, atol=1e-9, equal_nan=True)
+    np.testing.assert_array_equal(b.limit_flags, a.limit_flags)
+    assert b.meta["engine"] == "fast" and b.meta["sign"] == a.meta["sign"]
+
+
+def test_simulate_fast_rejects_what_it_does_not_model(robots):
+    """Quaternion gains, strapdown mode and a bounded rigid body raise ConfigError."""
+    prog = ConstantOrientation()
+    with pytest.raises(ConfigError):
+        simulate_fast(RigidBody(), OrientationController(prog, np.array([4.0, 4, 4, 4]),
+                                                         np.array([8.0, 8, 8, 8])),
+                      [1.0, 0, 0, 0], duration=0.01)  # fmt: skip
+    with pytest.raises(ConfigError):
+        simulate_fast(RigidBody(), OrientationController(prog, 4.0, 8.0, mode="strapdown"),
+                      [1.0, 0, 0, 0], duration=0.01)  # fmt: skip
+    with pytest.raises(ConfigError):
+        simulate_fast(RigidBody(max_accel=1.0), OrientationController(prog, 4.0, 8.0),
+                      [1.0, 0, 0, 0], duration=0.01)  # fmt: skip
+    with pytest.raises(ConfigError):
+        simulate_fast(object(), OrientationController(prog, 4.0, 8.0), [1.0, 0, 0, 0])
+
+
+@pytest.mark.filterwarnings("ignore::manipquat.exceptions.SingularityWarning")
+@pytest.mark.parametrize(("name", "frame"), [c for c in CASES if c[0] != "rigid"])
+def test_numba_kernel_equals_python_path(robots, name, frame):
+    """The compiled per-step kernel gives the plain-float path's numbers (1e-12), damping too."""
+    pytest.importorskip("numba")
+    plant = robots[name]
+    q0, dq0 = plant.reference_q + 0.1, np.full(plant.nq, 0.1)
+    if name == "wrist":  # start near gimbal lock: the damped solve is exercised
+        q0[1] = np.pi / 2 - 0.02
+    lam0 = plant.end_link_reference(q0, dq0).lam
+    prog = PlaneEulerTurn.about_axis([0.3, 0.4, 1.0], 1.0, 0.6, start=lam0)
+    runs = [
+        simulate_fast(
+            plant, OrientationController(prog, 4.0, 8.0, frame), q0, dq0, duration=0.8, backend=b
+        )
+        for b in ("python", "numba")
+    ]
+    a, b = runs
+    assert (a.meta["backend"], b.meta["backend"]) == ("python", "numba")
+    for f in ("q", "dq", "ddq", "lam", "lam_prog", "omega", "eps", "tensor", "omega0",
+              "singularity"):  # fmt: skip
+        # relative to the field's size: q̈ is amplified ~1/cos β near gimbal lock
+        scale = max(1.0, float(np.abs(getattr(a, f)).max()))
+        np.testing.assert_allclose(
+            getattr(b, f), getattr(a, f), atol=TOL * scale, rtol=0, err_msg=f
+        )
+    np.testing.assert_array_equal(b.limit_flags, a.limit_flags)
+    with pytest.raises(ConfigError):
+        simulate_fast(RigidBody(), OrientationController(prog, 4.0, 8.0), lam0, backend="numba")
+
+
+@pytest.mark.parametrize("name", ["wrist", "ur5", "panda"])
+@pytest.mark.parametrize("frame", ["body", "inertial"])
+def test_fast_loop_step_equals_the_documented_loop(robots, name, frame):
+    """FastLoop.step = end_link → FastController.update → joint_accelerations (1e-12), both backends."""
+    m = robots[name]
+    rng = np.random.default_rng(17)
+    q0, dq0 = m.reference_q + 0.1, np.full(m.nq, 0.2)
+    s = m.end_link(q0, dq0)
+    om = s.omega_body if frame == "body" else s.omega_inertial
+    prog = PlaneEulerTurn.about_axis([0.3, 0.4, 1.0], 1.0, 0.5, start=s.lam)
+    ctrls = [OrientationController(prog, 4.0, 8.0, frame) for _ in range(3)]
+    for c in ctrls:
+        c.reset(0.0, s.lam, om)
+    backends = ["python"] + (["numba"] if importlib.util.find_spec("numba") else [])
+    loops = [FastLoop(m, c, b) for c, b in zip(ctrls, backends, strict=False)]
+    ref = FastController(ctrls[2])
+    for i in range(150):
+        q, dq, t = q0 + 0.02 * rng.normal(size=m.nq), dq0 + 0.02 * rng.normal(size=m.nq), i * 1e-3
+        s = m.end_link(q, dq)
+        om = s.omega_body if frame == "body" else s.omega_inertial
+        e = ref.update(t, s.lam.tolist(), om.tolist(), 1e-3)
+        want = m.joint_accelerations(q, dq, np.array(e), frame=frame)
+        for loop in loops:
+            got = loop.step(t, q, dq, 1e-3)
+            np.testing.assert_allclose(got, want, atol=TOL * max(1.0, np.abs(want).max()), rtol=0)
+    for loop in loops:
+        loop.sync()
+    np.testing.assert_allclose(ctrls[0].tensor, ref.tensor, atol=TOL)
