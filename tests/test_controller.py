@@ -227,3 +227,36 @@ def test_measured_sign_flip_is_absorbed():
         ea = a.update(t, lam, OMEGA0, 1e-3)
         eb = b.update(t, (-1) ** i * lam, OMEGA0, 1e-3)
         np.testing.assert_array_equal(ea, eb)
+
+
+@pytest.mark.parametrize("frame", ["body", "inertial"])
+@pytest.mark.parametrize("prog", ["euler_turn", "paper_chain", "hold"])
+def test_fast_update_equals_reference(frame, prog):
+    """update()'s plain-float fast path gives the reference path's ε and states to 1e-12,
+    through sign flips of the measurement, a rejected call, and a re-read of health/last.
+    """
+    rng = np.random.default_rng(21)
+    fast = OrientationController(programs()[prog], K, L, frame=frame)
+    ref = OrientationController(programs()[prog], K, L, frame=frame, fast=False)
+    lam, om = LAM0.copy(), OMEGA0.copy()
+    dt = 2e-3
+    for i in range(400):
+        t = i * dt
+        flip = -1.0 if i % 7 == 3 else 1.0
+        ea = fast.update(t, flip * lam, om, dt)
+        eb = ref.update(t, lam, om, dt)
+        np.testing.assert_allclose(ea, eb, atol=1e-12, rtol=0)
+        if i == 200:  # a rejected call on both: state unchanged, same error type
+            for c in (fast, ref):
+                with pytest.raises(InvalidQuaternionError):
+                    c.update(t + dt, np.array([np.nan, 0, 0, 0]), om, dt)
+        if i % 50 == 0:
+            assert fast.health.deviation == pytest.approx(ref.health.deviation, abs=1e-12)
+            np.testing.assert_allclose(fast.last.eps, ref.last.eps, atol=1e-12)
+        # a body that roughly follows the command
+        om = om + dt * (ea if frame == "body" else Q.rotate(Q.conj(lam), ea))
+        lam = Q.normalize(Q.mul(lam, Q.from_rotvec(om * dt)))
+        om = om + 1e-3 * rng.normal(size=3)  # some measurement noise
+    assert fast.tensor == pytest.approx(ref.tensor, abs=1e-12)
+    assert fast.omega0 == pytest.approx(ref.omega0, abs=1e-12)
+    assert fast.state.t == pytest.approx(ref.state.t, abs=1e-12)

@@ -66,6 +66,7 @@ def _scalar_part(g: Gain) -> float:
 
 
 Frame = Literal["body", "inertial"]
+_F64 = np.dtype(np.float64)
 
 
 def initial_error(
@@ -234,11 +235,21 @@ class OrientationController:
             non-finite command.
         omega0_limit: runaway threshold [1/s]; default 10 (k/2 + √(l/2)).
         tensor_min: runaway threshold on |λ|, in (0, 1); default 1e-3.
+        fast: use the plain-float kernel (:class:`manipquat.fastsim.FastController`)
+            for :meth:`update` in the common case (scalar gains, measured mode,
+            ``on_bad_measurement="raise"``, no ``eps_limit``, float64 array inputs);
+            it gives the same numbers as the readable reference path to 1e-12
+            (tested). ``fast=False`` always runs the reference path.
 
     Example:
         >>> ctrl = OrientationController(program, k=4.0, l=8.0)
         >>> eps = ctrl.update(t, lam_measured, omega_body_measured, dt)
     """
+
+    _t_last: float
+    min_tensor: float
+    _pending: str | None
+    _hin: tuple[float, FloatArray, float, ProgramState] | None
 
     def __init__(
         self,
@@ -256,6 +267,7 @@ class OrientationController:
         recovery: Literal["reset", "off"] = "reset",
         omega0_limit: float | None = None,
         tensor_min: float = 1e-3,
+        fast: bool = True,
     ) -> None:
         if not callable(getattr(program, "at", None)):
             raise TypeError(
@@ -286,7 +298,13 @@ class OrientationController:
         self.sign_rule = sign_rule
         self.k, self.l = validate_gains(k, l, side="left" if frame == "body" else "right")
         self._law = _body_frame if frame == "body" else _inertial_frame
-        self._state: ControllerState | None = None
+        # plain-float kernel of update() (see `fast`); rebuilt whenever _state is set
+        self._fast_allowed = bool(fast)
+        self._fk: Any = None
+        self._fk_dirty = False
+        self._fk_hin: tuple[Any, ...] | None = None
+        self._fk_last: tuple[Any, ...] | None = None
+        self._state = None
         self._lam_full: FloatArray | None = None  # (3.4) state
         self._last: LawOutput | None = None
         self._t0 = math.nan
@@ -321,6 +339,92 @@ class OrientationController:
         self.tensor_min = tmin
         self._clear_monitor()
 
+    # ------------------------------------------------------- fast-path plumbing
+
+    @property
+    def _state(self) -> ControllerState | None:
+        if self._fk_dirty:
+            fk = self._fk
+            st = self.__dict__["_st"]
+            self.__dict__["_st"] = ControllerState(
+                t=fk.t, tensor=fk.tensor, omega0=fk.omega0, sign=st.sign, lam=np.array(fk.lam)
+            )
+            self._fk_dirty = False
+        st_: ControllerState | None = self.__dict__["_st"]
+        return st_
+
+    @_state.setter
+    def _state(self, value: ControllerState | None) -> None:
+        self.__dict__["_st"] = value
+        self._fk_dirty = False
+        self._fk = None  # states (or the sign) changed outside the kernel: rebuild on demand
+
+    def _fast_kernel(self) -> Any:
+        """The float kernel if the fast path applies now, else ``None``."""
+        if not (
+            self._fast_allowed
+            and self.mode == "measured"
+            and self.state_form == "tensor"
+            and self.on_bad_measurement == "raise"
+            and self.eps_limit is None
+            and isinstance(self.k, float)
+            and isinstance(self.l, float)
+            and self.__dict__["_st"] is not None
+            and self._pending is None
+            and not self._was_off
+        ):
+            return None
+        if self._fk is None:
+            from .fastsim import FastController  # lazy: fastsim imports this module
+
+            self._fk = FastController(self)
+        return self._fk
+
+    def _update_fast(self, fk: Any, t: Any, lam: Any, omega: Any, dt: Any) -> FloatArray | None:
+        """update() on plain floats; ``None`` when the reference path must handle the call."""
+        if not (
+            type(lam) is np.ndarray
+            and type(omega) is np.ndarray
+            and lam.shape == (4,)
+            and omega.shape == (3,)
+            and lam.dtype == _F64
+            and omega.dtype == _F64
+            and isinstance(t, (float, int))
+            and isinstance(dt, (float, int))
+            and not isinstance(t, bool)
+            and not isinstance(dt, bool)
+        ):
+            return None
+        tf, dtf = float(t), float(dt)
+        la, om = lam.tolist(), omega.tolist()
+        n2 = la[0] * la[0] + la[1] * la[1] + la[2] * la[2] + la[3] * la[3]
+        tl = self._t_last
+        if not (
+            math.isfinite(tf + dtf + om[0] + om[1] + om[2])
+            and 1e-290 < n2 < 1e290
+            and dtf > 0.0
+            and tf >= tl - 1e-9 * max(1.0, abs(tl))
+        ):
+            return None  # the reference path raises the right error
+        ten_pre = fk.tensor
+        try:
+            e = fk.update(tf, la, om, dtf)
+        except ManipQuatError:
+            return None  # the reference path recovers or raises (kernel state untouched)
+        self._fk_dirty = True
+        w0_n, ten_n = fk.omega0, fk.tensor
+        if self.recovery == "reset" and (w0_n < -self.omega0_limit or ten_n < self.tensor_min):
+            self._pending = f"runaway (ω0 = {w0_n:.4g}, |λ| = {ten_n:.4g})"
+        self.last_saturated = self.last_rejected = self.last_recovered = False
+        if ten_pre < self.min_tensor:
+            self.min_tensor = ten_pre
+        self._t_last = tf
+        self._fk_hin = (tf, fk.lam, ten_pre, fk.last_program)
+        self._fk_last = (e, fk.last_omega0_rate, 0.5 * fk.last_omega0 * ten_pre)
+        self._hin = None
+        self._last = None
+        return np.array(e)
+
     # ------------------------------------------------------------------ state
 
     @property
@@ -353,6 +457,9 @@ class OrientationController:
     @property
     def last(self) -> LawOutput | None:
         """The law output of the last update."""
+        if self._last is None and self._fk_last is not None:
+            e, r, tr = self._fk_last
+            self._last = LawOutput(np.array(e), float(r), float(tr))
         return self._last
 
     @property
@@ -454,6 +561,15 @@ class OrientationController:
                 mode only for wrong shapes, types and times).
             BadMeasurementError: tolerant mode, too many rejected samples in a row.
         """
+        fk = self._fast_kernel()
+        if fk is not None:
+            eps_fast = self._update_fast(fk, t, lam, omega, dt)
+            if eps_fast is not None:
+                return eps_fast
+        return self._update_reference(t, lam, omega, dt)
+
+    def _update_reference(self, t: Any, lam: Any, omega: Any, dt: Any) -> FloatArray:
+        """The readable reference implementation of :meth:`update` (same contract)."""
         tf = v.time(t, "t")
         dtf = v.positive_time(dt, "dt")
         hold = self.on_bad_measurement == "hold"
@@ -560,6 +676,7 @@ class OrientationController:
         if ten < self.min_tensor:
             self.min_tensor = ten
         self._hin = (tf, lam_u, ten, ps)
+        self._fk_hin = self._fk_last = None
         self._y_last = y
         self._t_last = tf
         self._state = ControllerState(
@@ -648,6 +765,21 @@ class OrientationController:
         """The monitoring figures after the last update (computed on access)."""
         st = self.state
         dev = math.nan
+        if self._hin is None and self._fk_hin is not None:
+            tf, lam_t, ten_h, pfl = self._fk_hin
+            self._hin = (
+                tf,
+                np.array(lam_t),
+                ten_h,
+                ProgramState._trusted(
+                    np.array(pfl[:4]),
+                    np.array(pfl[4:7]),
+                    np.array(pfl[7:10]),
+                    np.array(pfl[10:13]),
+                    np.array(pfl[13:16]),
+                    tf,
+                ),
+            )
         if self._hin is not None:
             t, lam_u, ten, ps = self._hin
             ta, ma, dma = self._anchor

@@ -155,6 +155,8 @@ class FastController:
         self._cache_t = math.nan
         self._cache: ProgramFloats = ()
         self.last_program: ProgramFloats = ()
+        self.last_omega0_rate = math.nan
+        self.last_omega0 = math.nan
 
     @classmethod
     def from_controller(cls, controller: OrientationController) -> FastController:
@@ -218,6 +220,7 @@ class FastController:
             e0b, e1b, e2b = ps[13], ps[14], ps[15]
         dw2 = d0 * d0 + d1 * d1 + d2 * d2
         r1 = 0.5 * (dw2 - w0 * w0 - k * w0) + lt * s0 - l
+        self.last_omega0_rate, self.last_omega0 = r1, w0
         g = w0 + 0.5 * k
         e0 = e0b - c0 - g * d0 + lt * s1
         e1 = e1b - c1 - g * d1 + lt * s2
