@@ -241,3 +241,23 @@ def test_fast_loop_step_equals_the_documented_loop(robots, name, frame):
     for loop in loops:
         loop.sync()
     np.testing.assert_allclose(ctrls[0].tensor, ref.tensor, atol=TOL)
+
+
+def test_simulate_engine_fast_equals_reference():
+    """simulate(engine="fast") = simulate(mode="sampled") on the wrist to 1e-12; misuse is a
+    ConfigError."""
+    from manipquat import simulate
+    from manipquat.demos import build_scenario
+    from manipquat.exceptions import ConfigError
+
+    runs = {}
+    for eng in ("reference", "fast"):
+        plant, ctrl, q0, dq0 = build_scenario("wrist", "turn")
+        runs[eng] = simulate(
+            plant, ctrl, q0, dq0, duration=2.0, dt=1e-3, mode="sampled", engine=eng
+        )
+    np.testing.assert_allclose(runs["fast"].q, runs["reference"].q, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(runs["fast"].mu, runs["reference"].mu, atol=1e-12, rtol=0)
+    plant, ctrl, q0, dq0 = build_scenario("wrist", "turn")
+    with pytest.raises(ConfigError):
+        simulate(plant, ctrl, q0, dq0, duration=1.0, dt=1e-3, engine="fast")  # continuous

@@ -474,6 +474,7 @@ def simulate(
     sensors: SensorModel | None = None,
     actuator: ActuatorModel | None = None,
     disturbance: Disturbance | None = None,
+    engine: Literal["reference", "fast"] = "reference",
 ) -> SimResult:
     """Run a closed loop of ``plant`` under ``controller`` and record it every ``dt``.
 
@@ -492,6 +493,11 @@ def simulate(
             ``dt``; default ``dt``).
         sensor: ``"state"`` or ``"gyro"`` (module docs).
         progress: optional callback receiving the fraction done in [0, 1].
+        engine: ``"reference"`` (this module's integrator) or ``"fast"``
+            (:func:`manipquat.fastsim.simulate_fast`: the same sampled loop with
+            control_dt = dt in plain floats, compiled with numba when installed;
+            only for ``mode="sampled"``, ``sensor="state"``, scalar gains and no
+            sensor/actuator/disturbance models; tested equal to the reference).
         sensors: imperfect sensors (:class:`~manipquat.sensors.SensorModel`). In
             continuous mode only a constant ``gyro_bias`` is allowed; the rest needs
             ``mode="sampled"``.
@@ -502,6 +508,26 @@ def simulate(
     Returns:
         SimResult with N = round(duration/dt) + 1 samples.
     """
+    if engine not in ("reference", "fast"):
+        raise ConfigError(f"engine: expected 'reference' or 'fast', got {engine!r}")
+    if engine == "fast":
+        if (
+            mode != "sampled"
+            or sensor != "state"
+            or (control_dt is not None and abs(float(control_dt) - float(dt)) > 1e-12 * float(dt))
+        ):
+            raise ConfigError(
+                "engine='fast' runs the sampled loop at the controller rate: use mode='sampled', "
+                "sensor='state' and control_dt = dt (or None)"
+            )
+        if sensors is not None or actuator is not None or disturbance is not None:
+            raise ConfigError(
+                "engine='fast' has no sensor, actuator or disturbance models: "
+                "use the reference engine"
+            )
+        from .fastsim import simulate_fast
+
+        return simulate_fast(plant, controller, q0, dq0, duration, dt, t0=t0, progress=progress)
     for attr in ("frame", "reset", "update", "evaluate", "initial_states", "program_state"):
         if not hasattr(controller, attr):
             raise TypeError(
