@@ -33,12 +33,16 @@ examples:
   manipquat check                                Pinocchio vs the analytic wrist (3.7)-(3.11)
   manipquat plot panda.npz -o panda.png
   manipquat compare --quick                      Chelnokov vs the laws people use instead
+  manipquat study --help                         gain studies (local or --scheduler ADDRESS)
+  manipquat bench --quick                        speed benchmarks (run inside the checkout)
 """
 
 #: Sub-commands implemented by a library module's own ``main(argv) -> int``:
 #: name -> (module, one-line help).
 _DELEGATED: dict[str, tuple[str, str]] = {
     "compare": ("manipquat.compare", "benchmark Chelnokov's law against the usual laws"),
+    "study": ("manipquat.study", "gain study over (k, l), errors and seeds (batch engine, Dask)"),
+    "bench": ("benchmarks.run", "run the speed benchmarks (from a source checkout)"),
 }
 
 _CONFIG_HELP = """\
@@ -479,7 +483,15 @@ def _delegate(name: str, args: list[str]) -> int:
     """Run a sub-command whose parser lives in its own module (same error contract)."""
     import importlib
 
-    mod = importlib.import_module(_DELEGATED[name][0])
+    modname = _DELEGATED[name][0]
+    try:
+        if modname.startswith("benchmarks."):
+            mod = _import_from_checkout(modname)
+        else:
+            mod = importlib.import_module(modname)
+    except ManipQuatError as exc:
+        print(f"manipquat: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
     try:
         return int(mod.main(args))
     except SystemExit as exc:
@@ -490,6 +502,23 @@ def _delegate(name: str, args: list[str]) -> int:
     except KeyboardInterrupt:
         print("manipquat: interrupted", file=sys.stderr)
         return 130
+
+
+def _import_from_checkout(modname: str) -> Any:
+    """Import ``benchmarks.*`` from the source checkout containing the current directory."""
+    import importlib
+    from pathlib import Path
+
+    here = Path.cwd().resolve()
+    for d in (here, *here.parents):
+        if (d / "benchmarks" / "run.py").is_file() and (d / "pyproject.toml").is_file():
+            if str(d) not in sys.path:
+                sys.path.insert(0, str(d))
+            return importlib.import_module(modname)
+    raise ConfigError(
+        "manipquat bench runs from a source checkout (benchmarks/ is not installed): "
+        "cd into the manipquat checkout and run it again"
+    )
 
 
 def _one_line(exc: BaseException) -> str:
