@@ -339,3 +339,22 @@ def test_bad_vector_input_raises():
         W.ddq_from_eps_body(q, q, [1.0, 2.0])
     with pytest.raises(ManipQuatError, match="omega"):
         W.dq_from_omega_inertial(q, [np.nan, 0.0, 0.0])
+
+
+def test_mismatched_stacks_and_complex_input_raise_our_errors():
+    """Leading dimensions that do not broadcast, and complex joint arrays, are our errors."""
+    from manipquat.exceptions import InvalidJointStateError, ShapeError
+
+    q = np.zeros((2, 3))
+    dq = np.zeros((5, 3))
+    for f in (W.omega_body, W.omega_inertial, W.drift_body, W.drift_inertial):
+        with pytest.raises(ShapeError):
+            f(q, dq)
+    with pytest.raises(ShapeError):
+        W.ddq_from_eps_body(q, np.zeros((2, 3)), np.zeros((4, 3)))
+    with pytest.raises(ShapeError):
+        W.dq_from_omega_body(q, np.zeros((3, 3)))
+    with pytest.raises(InvalidJointStateError):
+        W.orientation(np.array([1j, 0, 0]))
+    # broadcasting that is valid still works: one state against a stack of rates
+    assert W.omega_body(np.zeros(3), np.ones((4, 3))).shape == (4, 3)

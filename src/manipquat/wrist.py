@@ -30,7 +30,7 @@ import numpy as np
 
 from . import _validate as v
 from ._validate import FloatArray
-from .exceptions import InvalidJointStateError, SingularConfigurationError
+from .exceptions import InvalidJointStateError, ShapeError, SingularConfigurationError
 
 __all__ = [
     "SINGULAR_TOL",
@@ -61,6 +61,10 @@ def _joint3(x: Any, name: str) -> FloatArray:
     """A finite float array of shape (..., 3) of joint values (α, β, γ)."""
     if isinstance(x, (str, bytes)):
         raise TypeError(f"{name}: expected an array of numbers, got {type(x).__name__}")
+    if isinstance(x, (np.ndarray, np.generic)) and x.dtype.kind not in "fiu":
+        raise InvalidJointStateError(
+            f"{name}: expected real joint values (a float or integer dtype), got dtype {x.dtype}"
+        )
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -77,6 +81,17 @@ def _joint3(x: Any, name: str) -> FloatArray:
             f"{name}: expected finite joint values, got {np.array2string(a, threshold=12)}"
         )
     return a
+
+
+def _compatible(*named: tuple[str, FloatArray]) -> None:
+    """Raise ShapeError unless the arrays' leading dimensions broadcast together."""
+    try:
+        np.broadcast_shapes(*(a.shape[:-1] for _, a in named))
+    except ValueError:
+        shapes = ", ".join(f"{n} {a.shape}" for n, a in named)
+        raise ShapeError(
+            "arguments", "leading dimensions that broadcast together", shapes
+        ) from None
 
 
 def _cos_beta_checked(cb: FloatArray, what: str) -> None:
@@ -191,6 +206,7 @@ def omega_body(q: Any, dq: Any) -> FloatArray:
     """
     qa = _joint3(q, "q")
     d = _joint3(dq, "dq")
+    _compatible(("q", qa), ("dq", d))
     _, _, cb, sb, cg, sg = _trig(qa)
     da, db, dg = d[..., 0], d[..., 1], d[..., 2]
     return np.stack((da * cb * cg + db * sg, -da * cb * sg + db * cg, da * sb + dg), axis=-1)
@@ -210,6 +226,7 @@ def omega_inertial(q: Any, dq: Any) -> FloatArray:
     """
     qa = _joint3(q, "q")
     d = _joint3(dq, "dq")
+    _compatible(("q", qa), ("dq", d))
     ca, sa, cb, sb, _, _ = _trig(qa)
     da, db, dg = d[..., 0], d[..., 1], d[..., 2]
     return np.stack((da + dg * sb, db * ca - dg * sa * cb, db * sa + dg * ca * cb), axis=-1)
@@ -231,6 +248,7 @@ def drift_body(q: Any, dq: Any) -> FloatArray:
     """
     qa = _joint3(q, "q")
     d = _joint3(dq, "dq")
+    _compatible(("q", qa), ("dq", d))
     _, _, cb, sb, cg, sg = _trig(qa)
     da, db, dg = d[..., 0], d[..., 1], d[..., 2]
     ab, ag, bg = da * db, da * dg, db * dg
@@ -260,6 +278,7 @@ def drift_inertial(q: Any, dq: Any) -> FloatArray:
     """
     qa = _joint3(q, "q")
     d = _joint3(dq, "dq")
+    _compatible(("q", qa), ("dq", d))
     ca, sa, cb, sb, _, _ = _trig(qa)
     da, db, dg = d[..., 0], d[..., 1], d[..., 2]
     ab, ag, bg = da * db, da * dg, db * dg
@@ -312,6 +331,7 @@ def ddq_from_eps_body(q: Any, dq: Any, eps: Any) -> FloatArray:
     qa = _joint3(q, "q")
     d = _joint3(dq, "dq")
     e = v.vec3(eps, "eps")
+    _compatible(("q", qa), ("dq", d), ("eps", e))
     _, _, cb, sb, cg, sg = _trig(qa)
     _cos_beta_checked(cb, "(3.10)")
     da, db, dg = d[..., 0], d[..., 1], d[..., 2]
@@ -343,6 +363,7 @@ def ddq_from_eps_inertial(q: Any, dq: Any, eps: Any) -> FloatArray:
     qa = _joint3(q, "q")
     d = _joint3(dq, "dq")
     e = v.vec3(eps, "eps")
+    _compatible(("q", qa), ("dq", d), ("eps", e))
     ca, sa, cb, sb, _, _ = _trig(qa)
     _cos_beta_checked(cb, "(3.11)")
     da, db, dg = d[..., 0], d[..., 1], d[..., 2]
@@ -370,6 +391,7 @@ def dq_from_omega_body(q: Any, omega: Any) -> FloatArray:
     """
     qa = _joint3(q, "q")
     w = v.vec3(omega, "omega")
+    _compatible(("q", qa), ("omega", w))
     _, _, cb, sb, cg, sg = _trig(qa)
     _cos_beta_checked(cb, "Remark 6")
     w1, w2, w3 = w[..., 0], w[..., 1], w[..., 2]
@@ -397,6 +419,7 @@ def dq_from_omega_inertial(q: Any, omega: Any) -> FloatArray:
     """
     qa = _joint3(q, "q")
     w = v.vec3(omega, "omega")
+    _compatible(("q", qa), ("omega", w))
     ca, sa, cb, sb, _, _ = _trig(qa)
     _cos_beta_checked(cb, "the inverse of (3.9)")
     w1, w2, w3 = w[..., 0], w[..., 1], w[..., 2]
