@@ -11,7 +11,7 @@ from cases import programs
 from manipquat import ProgramState
 from manipquat import quaternion as Q
 from manipquat.exceptions import InvalidQuaternionError, InvalidTimeError, InvalidValueError
-from manipquat.program import PlaneEulerTurn, RotationChain, Sinusoid
+from manipquat.program import Linear, PlaneEulerTurn, RotationChain, Sinusoid
 
 
 @pytest.mark.parametrize("name", list(programs()))
@@ -92,3 +92,66 @@ def test_program_state_checks():
         RotationChain([[0, 0, 0]], [Sinusoid(1, 1)])
     with pytest.raises(InvalidValueError):
         RotationChain([[1, 0, 0]], [Sinusoid(1, 1), Sinusoid(1, 1)])
+
+
+def test_program_state_rates_keyword_only_and_consistent():
+    """Rates are keyword-only; given inertial rates must equal R(λ°) times the body rates."""
+    lam = Q.from_axis_angle([0, 1, 0], 0.7)
+    w, e = np.array([1.0, 2.0, 3.0]), np.array([-0.5, 0.1, 0.2])
+    s = ProgramState(lam, omega_body=w, eps_body=e)
+    ok = ProgramState(
+        lam, omega_body=w, omega_inertial=s.omega_inertial, eps_body=e, eps_inertial=s.eps_inertial
+    )
+    np.testing.assert_array_equal(ok.omega_inertial, s.omega_inertial)
+    # λ° unit only to 1e-6, rates rotated with the non-unit quaternion: still accepted.
+    ProgramState(lam * (1 + 4e-7), omega_body=w, omega_inertial=s.omega_inertial * (1 + 8e-7))
+    with pytest.raises(TypeError):
+        ProgramState(lam, w)  # type: ignore[misc]
+    with pytest.raises(InvalidValueError, match="omega_inertial"):
+        ProgramState(lam, omega_inertial=[0.0, 0.0, 5.0])
+    with pytest.raises(InvalidValueError, match="eps_inertial"):
+        ProgramState(lam, omega_body=w, eps_body=e, eps_inertial=e)
+    neg = s.negated()
+    np.testing.assert_array_equal(neg.lam, -s.lam)
+    np.testing.assert_array_equal(neg.omega_inertial, s.omega_inertial)
+
+
+def test_euler_turn_duration_checks():
+    """A non-zero turn needs a finite T >= 1e-9 s; a zero-angle hold accepts any T > 0."""
+    with pytest.raises(InvalidTimeError, match="inf"):
+        PlaneEulerTurn([1, 0, 0, 0], [0, 1, 0, 0], max_rate=1e-320)
+    with pytest.raises(InvalidTimeError, match="1e-09"):
+        PlaneEulerTurn([1, 0, 0, 0], [0, 1, 0, 0], 1e-12)
+    tiny = PlaneEulerTurn([1, 0, 0, 0], Q.from_axis_angle([0, 0, 1], 1e-12), max_rate=1.0)
+    assert tiny.duration == 1e-9  # limits bound T from below only
+    for kw in ({"duration": 1e-12}, {"max_rate": 1e-320}, {"max_accel": 1.0}):
+        hold = PlaneEulerTurn([1, 0, 0, 0], [1, 0, 0, 0], **kw)
+        assert hold.duration > 0.0
+        np.testing.assert_array_equal(hold.at(0.5).lam, [1.0, 0.0, 0.0, 0.0])
+
+
+def test_angle_profiles_validate_fields():
+    """Linear and Sinusoid require finite real numbers and store floats."""
+    with pytest.raises(InvalidValueError, match="amplitude"):
+        Sinusoid(math.nan, 1.0)
+    with pytest.raises(InvalidValueError, match="rate"):
+        Linear(math.inf)
+    with pytest.raises(TypeError):
+        Linear("a")  # type: ignore[arg-type]
+    s = Sinusoid(np.float64(1.0), 2)
+    assert type(s.frequency) is float and s(0.0) == (0.0, 2.0, -0.0)
+
+
+@pytest.mark.parametrize(
+    "profile",
+    [lambda t: 1 / 0, lambda t: (1.0, 2.0), lambda t: ("a", 1.0, 2.0), lambda t: None],
+)
+def test_rotation_chain_wraps_profile_errors(profile):
+    """Any non-ManipQuatError from a profile becomes InvalidValueError naming angles[i] and t."""
+    chain = RotationChain([[1, 0, 0], [0, 1, 0]], [Linear(1.0), profile])
+    with pytest.raises(InvalidValueError, match=r"angles\[1\].*t=0\.5") as info:
+        chain.at(0.5)
+    assert info.value.__cause__ is not None
+    nan_chain = RotationChain([[1, 0, 0]], [lambda t: (math.nan, 0.0, 0.0)])
+    with pytest.raises(InvalidValueError, match=r"angles\[0\]"):
+        nan_chain.at(0.0)

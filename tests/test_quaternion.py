@@ -204,3 +204,71 @@ def test_vect_scal_pure(q):
     """Q = scal(q) + pure(vect(q))."""
     rebuilt = Q.pure(Q.vect(q)) + np.stack([Q.scal(q), *np.zeros((3, 3))], axis=-1)
     np.testing.assert_array_equal(rebuilt, q)
+
+
+def test_from_axis_angle_huge_and_tiny_axis_is_unit():
+    """An axis of any finite non-zero length gives the same unit quaternion as its direction."""
+    ref = Q.from_axis_angle([1.0, 1.0, 0.0], 1.0)
+    for scale in (1e200, 1e-200, 1e-320):
+        q = Q.from_axis_angle(np.array([1.0, 1.0, 0.0]) * scale, 1.0)
+        np.testing.assert_allclose(q, ref, atol=1e-15)
+    with pytest.raises(InvalidValueError, match="non-zero"):
+        Q.from_axis_angle([0.0, 0.0, 0.0], 1.0)
+
+
+@pytest.mark.parametrize(
+    ("func", "args"),
+    [
+        (Q.mul, (np.ones((2, 4)), np.ones((3, 4)))),
+        (Q.dot, (np.ones((2, 4)), np.ones((3, 4)))),
+        (Q.rotate, (np.ones((2, 4)), np.ones((3, 3)))),
+        (Q.from_axis_angle, (np.ones((2, 3)), np.ones(3))),
+    ],
+)
+def test_shape_mismatch_raises_shape_error(func, args):
+    """Leading dimensions that do not broadcast raise ShapeError naming both shapes."""
+    with pytest.raises(ShapeError, match=r"\(2, .*\(3,"):
+        func(*args)
+
+
+@pytest.mark.parametrize(
+    ("func", "args"),
+    [
+        (Q.mul, ([1e200, 0, 0, 0], [1e200, 0, 0, 0])),
+        (Q.dot, ([1e200, 0, 0, 0], [1e200, 0, 0, 0])),
+        (Q.exp, ([1000.0, 0, 0, 0],)),
+        (Q.exp, ([0.0, 1e300, 0, 0],)),
+        (Q.from_rotvec, ([1e300, 0, 0],)),
+    ],
+)
+def test_overflow_raises_instead_of_inf_nan(func, args):
+    """Finite inputs whose result overflows float64 raise InvalidValueError, not inf/NaN."""
+    with pytest.raises(InvalidValueError, match="overflows float64"):
+        func(*args)
+
+
+def test_from_matrix_checks_atol():
+    """Atol must be a finite number >= 0 (atol=nan used to accept 2·I)."""
+    for bad in (np.nan, np.inf, -1.0):
+        with pytest.raises(InvalidValueError, match="atol"):
+            Q.from_matrix(2.0 * np.eye(3), atol=bad)
+    with pytest.raises(InvalidValueError, match="rotation matrix"):
+        Q.from_matrix(2.0 * np.eye(3), atol=0.5)
+    np.testing.assert_allclose(Q.from_matrix(np.eye(3), atol=0.0), Q.identity())
+
+
+def test_make_continuous_checks_axis():
+    """Axis must be a sequence axis, never the quaternion (last) axis or out of range."""
+    rng = np.random.default_rng(3)
+    qs = rng.normal(size=(5, 2, 4))
+    ref = Q.make_continuous(qs, axis=0)
+    np.testing.assert_array_equal(Q.make_continuous(qs, axis=-3), ref)
+    d = np.einsum("...i,...i->...", Q.make_continuous(qs, axis=1)[:, 1:], qs[:, :1])
+    assert d.shape == (5, 1)
+    for bad in (2, -1, 5, -4):
+        with pytest.raises(InvalidValueError, match="axis"):
+            Q.make_continuous(qs, axis=bad)
+    with pytest.raises(InvalidValueError, match="axis"):
+        Q.make_continuous(np.ones((3, 4)), axis=1)
+    with pytest.raises(TypeError):
+        Q.make_continuous(qs, axis=0.0)

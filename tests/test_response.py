@@ -571,3 +571,53 @@ def test_error_response_rejects(kwargs, exc):
         rs.error_response(
             args["mu0"], args["dmu0"], args["k"], args["l"], args["t"], side=args["side"]
         )
+
+
+@pytest.mark.parametrize(
+    ("func", "args"),
+    [
+        (rs.settling_time, (1e-30, 8.0)),
+        (rs.settling_time, (4.0, 1e100)),
+        (rs.settling_time, (1e160, 8.0)),
+        (rs.gains_from_settling_time, (2.0, 1e-30)),
+        (rs.gains_from_settling_time, (2.0, 1e10)),
+    ],
+)
+def test_settling_time_rejects_extreme_damping_quickly(func, args):
+    """Damping ratios outside [1e-9, 1e9] raise InvalidGainError naming the range (no hang)."""
+    with pytest.raises(InvalidGainError, match=r"1e-09 <= zeta <= 1e\+09"):
+        func(*args)
+
+
+@pytest.mark.parametrize("zeta", [1e-9, 1e9])
+def test_settling_time_at_damping_range_ends(zeta):
+    """At both ends of the accepted ζ range the inverse is still exact."""
+    k, l = rs.gains_from_settling_time(2.0, zeta)
+    assert rs.settling_time(k, l) == pytest.approx(2.0, rel=1e-6)
+
+
+def test_gain_helpers_reject_overflowing_gains():
+    """Gains that overflow float64 raise InvalidGainError instead of returning inf."""
+    with pytest.raises(InvalidGainError, match="omega_n"):
+        rs.gains_from_frequency(1e200, 1.0)
+    with pytest.raises(InvalidGainError):
+        rs.gains_from_settling_time(1e-300, 1.0)
+    _, zeta = rs.natural_frequency_damping(1.0, 1e308)
+    assert zeta > 0.0
+
+
+@pytest.mark.parametrize("k", [1e154, 1e160, 1e300])
+def test_error_response_huge_damping_is_finite_and_correct(k):
+    """Huge k (overflowing (ω_n − a)(ω_n + a)) follows the slow root e^{−(l/k) t}, no NaN."""
+    l = 8.0
+    t = np.array([0.0, 1.0, 0.1 * k, k])
+    r = rs.error_response([0.0, 1.0, 0.0, 0.0], np.zeros(4), k, l, t)
+    assert np.isfinite(r.mu).all() and np.isfinite(r.dmu).all()
+    np.testing.assert_allclose(r.mu[:, 1], np.exp(-(l / k) * t), rtol=1e-9, atol=1e-300)
+
+
+def test_error_response_huge_stiffness_is_finite():
+    """Huge l (under-damped, overflowing ω_d²) still gives |μ − 1| <= |μ0 − 1|."""
+    r = rs.error_response([0.0, 1.0, 0.0, 0.0], np.zeros(4), 4.0, 1e300, [0.0, 1e-3, 1.0])
+    assert np.isfinite(r.mu).all()
+    assert np.all(np.linalg.norm(r.mu - ONE, axis=-1) <= np.sqrt(2.0) + 1e-12)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -31,7 +31,7 @@ import numpy as np
 from . import _validate as v
 from . import quaternion as quat
 from ._validate import FloatArray
-from .exceptions import InvalidValueError
+from .exceptions import InvalidTimeError, InvalidValueError, ManipQuatError
 
 __all__ = [
     "AngleProfile",
@@ -55,6 +55,10 @@ def _rotate3(lam: FloatArray, w: FloatArray) -> FloatArray:
 class ProgramState:
     """The program motion at one instant.
 
+    Only ``lam`` may be given positionally; the rates are keyword-only
+    (``ProgramState(lam, omega_body=..., omega_inertial=...)``), so the order
+    of the fields cannot be confused.
+
     Attributes:
         lam: program orientation λ° (unit quaternion, wxyz).
         omega_body: ω°_Z, program angular velocity on the program frame Z [rad/s].
@@ -66,9 +70,14 @@ class ProgramState:
     Raises:
         InvalidQuaternionError: ``lam`` is not a finite unit quaternion (tolerance 1e-6).
         ShapeError, InvalidValueError: vectors not finite of shape (3,).
+        InvalidValueError: a given ``omega_inertial`` differs from R(λ°) ``omega_body``
+            (or ``eps_inertial`` from R(λ°) ``eps_body``) by more than
+            1e-9 (1 + |ω|) + |1 − |λ°|²| |ω| (the last term allows for a λ° that is
+            unit only to within 1e-6).
     """
 
     lam: FloatArray
+    _: KW_ONLY
     omega_body: FloatArray = field(default_factory=lambda: np.zeros(3))
     eps_body: FloatArray = field(default_factory=lambda: np.zeros(3))
     omega_inertial: FloatArray | None = None
@@ -78,20 +87,13 @@ class ProgramState:
     def __post_init__(self) -> None:
         lam = v.quat_exact(self.lam, "ProgramState.lam")
         quat._check_unit(lam, "ProgramState.lam")
-        lam = lam / math.sqrt(float(lam @ lam))
+        n2 = float(lam @ lam)
+        lam = lam / math.sqrt(n2)
         wz = v.vec3_exact(self.omega_body, "ProgramState.omega_body")
         ez = v.vec3_exact(self.eps_body, "ProgramState.eps_body")
         r = quat._to_matrix(lam)
-        wx = (
-            r @ wz
-            if self.omega_inertial is None
-            else v.vec3_exact(self.omega_inertial, "ProgramState.omega_inertial")
-        )
-        ex = (
-            r @ ez
-            if self.eps_inertial is None
-            else v.vec3_exact(self.eps_inertial, "ProgramState.eps_inertial")
-        )
+        wx = self._inertial(r @ wz, self.omega_inertial, "omega_inertial", "omega_body", n2)
+        ex = self._inertial(r @ ez, self.eps_inertial, "eps_inertial", "eps_body", n2)
         for name, val in (
             ("lam", lam),
             ("omega_body", wz),
@@ -102,6 +104,26 @@ class ProgramState:
             val = np.array(val, dtype=np.float64)
             val.setflags(write=False)
             object.__setattr__(self, name, val)
+
+    @staticmethod
+    def _inertial(
+        expected: FloatArray, given: Any, name: str, body_name: str, n2: float
+    ) -> FloatArray:
+        """The given inertial projections, checked against R(λ°) · body projections."""
+        if given is None:
+            return expected
+        got = v.vec3_exact(given, f"ProgramState.{name}")
+        mag = float(np.linalg.norm(expected))
+        tol = 1e-9 * (1.0 + mag) + abs(1.0 - n2) * mag
+        err = float(np.linalg.norm(got - expected))
+        if not err <= tol:
+            raise InvalidValueError(
+                f"ProgramState.{name} = {got.tolist()} is not R(lam) {body_name} = "
+                f"{expected.tolist()}: |difference| = {err:.3g} exceeds the tolerance "
+                f"{tol:.3g} = 1e-9 (1 + |{body_name}|) + |1 - |lam|²| |{body_name}|; omit "
+                f"{name} to have it computed"
+            )
+        return got
 
     @classmethod
     def _trusted(
@@ -159,12 +181,22 @@ class AngleProfile(Protocol):
         ...
 
 
+def _finite_fields(obj: Any, cls_name: str) -> None:
+    """Replace each dataclass field of a frozen profile by a checked finite float."""
+    for name in obj.__dataclass_fields__:
+        val = v.finite_float(getattr(obj, name), f"{cls_name}.{name}")
+        object.__setattr__(obj, name, val)
+
+
 @dataclass(frozen=True)
 class Linear:
     """θ(t) = offset + rate·t [rad]."""
 
     rate: float
     offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite_fields(self, "Linear")
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         """Return (θ, θ', θ'')."""
@@ -180,6 +212,9 @@ class Sinusoid:
     phase: float = 0.0
     offset: float = 0.0
     rate: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite_fields(self, "Sinusoid")
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         """Return (θ, θ', θ'')."""
@@ -220,8 +255,10 @@ class PlaneEulerTurn:
     and ε° are continuous). Its peaks are |θ'|max = (15/8) Θ/T and
     |θ''|max = (10/√3) Θ/T². With ``max_rate`` and/or ``max_accel`` the
     duration T is the smallest one that meets every given bound (and at least
-    ``duration``, if given). Before t0 the program rests at ``start``, after
-    t0 + T at ``target``.
+    ``duration``, if given), but at least 1e-9 s. A turn (angle > 0) whose T
+    would be infinite, or whose given ``duration`` is below 1e-9 s, raises
+    InvalidTimeError; a zero-angle turn (a hold) accepts any positive duration.
+    Before t0 the program rests at ``start``, after t0 + T at ``target``.
 
     Args:
         start: start orientation λ_s (quaternion, wxyz; normalized).
@@ -235,6 +272,7 @@ class PlaneEulerTurn:
 
     PEAK_RATE = 15.0 / 8.0
     PEAK_ACCEL = 10.0 / math.sqrt(3.0)
+    MIN_DURATION = 1e-9
 
     def __init__(
         self,
@@ -269,7 +307,19 @@ class PlaneEulerTurn:
             raise InvalidValueError(
                 "PlaneEulerTurn: give a duration [s] and/or max_rate [rad/s] / max_accel [rad/s²]"
             )
-        self.duration = max(max(candidates), 1e-9)
+        dur = max(candidates)
+        if self.angle == 0.0:
+            dur = dur if math.isfinite(dur) and dur > 0.0 else self.MIN_DURATION  # a hold
+        elif duration is None and math.isfinite(dur):
+            # Limits only bound T from below: a longer T still meets them.
+            dur = max(dur, self.MIN_DURATION)
+        if not (math.isfinite(dur) and (self.angle == 0.0 or dur >= self.MIN_DURATION)):
+            raise InvalidTimeError(
+                f"PlaneEulerTurn: the turn by {self.angle:.6g} rad would take T = {dur:.6g} s "
+                f"(duration={duration}, max_rate={max_rate}, max_accel={max_accel}); "
+                f"T must be finite and >= {self.MIN_DURATION:g} s"
+            )
+        self.duration = dur
         self.axis_inertial = _rotate3(ls, self.axis)
 
     @classmethod
@@ -372,11 +422,21 @@ class RotationChain:
         wz = np.zeros(3)
         ez = np.zeros(3)
         vals = []
-        for f in self.angles:
-            th, dth, ddth = (float(x) for x in f(t))
+        for i, f in enumerate(self.angles):
+            try:
+                th, dth, ddth = (float(x) for x in f(t))
+            except ManipQuatError:
+                raise
+            except Exception as exc:
+                raise InvalidValueError(
+                    f"RotationChain: angles[{i}] ({f!r}) failed at t={t}: "
+                    f"{type(exc).__name__}: {exc} (a profile must return three finite "
+                    "floats (θ, θ', θ''))"
+                ) from exc
             if not (math.isfinite(th) and math.isfinite(dth) and math.isfinite(ddth)):
                 raise InvalidValueError(
-                    f"RotationChain: angle profile gave non-finite values at t={t}"
+                    f"RotationChain: angles[{i}] gave non-finite values "
+                    f"({th}, {dth}, {ddth}) at t={t}"
                 )
             vals.append((th, dth, ddth))
         factors = []

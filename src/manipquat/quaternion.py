@@ -191,6 +191,30 @@ def _rotate(q: FloatArray, r: FloatArray) -> FloatArray:
     return np.einsum("...ij,...j->...i", _to_matrix(q), r)
 
 
+def _check_broadcast(pn: str, p: FloatArray, qn: str, q: FloatArray) -> None:
+    """Raise ShapeError naming both shapes if the leading dimensions do not broadcast."""
+    try:
+        np.broadcast_shapes(p.shape[:-1], q.shape[:-1])
+    except ValueError:
+        raise ShapeError(
+            f"{pn}, {qn}",
+            "leading dimensions that broadcast together",
+            f"{pn}.shape = {p.shape} and {qn}.shape = {q.shape}",
+        ) from None
+
+
+def _check_finite_result(out: FloatArray, func: str, **inputs: FloatArray) -> FloatArray:
+    """Return ``out``; raise InvalidValueError if finite inputs gave inf/NaN (overflow)."""
+    if not np.isfinite(out).all():
+        mags = ", ".join(
+            f"max |{k}| = {float(np.abs(a).max(initial=0.0)):.3g}" for k, a in inputs.items()
+        )
+        raise InvalidValueError(
+            f"{func}: result overflows float64 ({mags}); the inputs are too large"
+        )
+    return out
+
+
 # ---------------------------------------------------------------------------
 # Public algebra
 # ---------------------------------------------------------------------------
@@ -204,8 +228,19 @@ def identity(shape: tuple[int, ...] = ()) -> FloatArray:
 
 
 def mul(p: Any, q: Any) -> FloatArray:
-    """Hamilton product p ∘ q (``i1 ∘ i2 = i3``), broadcasting."""
-    return _mul(v.quat(p, "p", nonzero=False), v.quat(q, "q", nonzero=False))
+    """Hamilton product p ∘ q (``i1 ∘ i2 = i3``), broadcasting.
+
+    Raises:
+        InvalidQuaternionError: non-finite or not (..., 4).
+        ShapeError: leading dimensions that do not broadcast.
+        InvalidValueError: the product overflows float64.
+    """
+    a = v.quat(p, "p", nonzero=False)
+    b = v.quat(q, "q", nonzero=False)
+    _check_broadcast("p", a, "q", b)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _mul(a, b)
+    return _check_finite_result(out, "mul", p=a, q=b)
 
 
 def conj(q: Any) -> FloatArray:
@@ -223,7 +258,10 @@ def dot(p: Any, q: Any) -> FloatArray:
     """Four-dimensional dot product p · q = scal(p̄ ∘ q)."""
     a = v.quat(p, "p", nonzero=False)
     b = v.quat(q, "q", nonzero=False)
-    return np.einsum("...i,...i->...", a, b)
+    _check_broadcast("p", a, "q", b)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = np.einsum("...i,...i->...", a, b)
+    return _check_finite_result(out, "dot", p=a, q=b)
 
 
 def inv(q: Any) -> FloatArray:
@@ -259,7 +297,12 @@ def rotate(q: Any, r: Any) -> FloatArray:
         q: quaternion(s) (..., 4), any non-zero length.
         r: vector(s) (..., 3).
     """
-    return _rotate(v.quat(q, "q"), v.vec3(r, "r"))
+    a = v.quat(q, "q")
+    b = v.vec3(r, "r")
+    _check_broadcast("q", a, "r", b)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _rotate(a, b)
+    return _check_finite_result(out, "rotate", r=b)
 
 
 # ---------------------------------------------------------------------------
@@ -284,15 +327,18 @@ def from_matrix(r: Any, atol: float = 1e-6) -> FloatArray:
 
     Args:
         r: rotation matrices, shape (..., 3, 3).
-        atol: tolerance on ``R Rᵀ = I`` and ``det R = 1``.
+        atol: tolerance on ``R Rᵀ = I`` and ``det R = 1``, finite and >= 0.
 
     Raises:
         ShapeError: wrong shape.
-        InvalidValueError: non-finite entries or not a rotation matrix.
+        InvalidValueError: non-finite entries, not a rotation matrix, or a bad atol.
     """
+    tol = v.finite_float(atol, "atol")
+    if not tol >= 0.0:
+        raise InvalidValueError(f"atol: expected a finite tolerance >= 0, got {tol}")
     m = v.finite_array(r, "R", (3, 3))
     eye_err = np.abs(np.einsum("...ij,...kj->...ik", m, m) - np.eye(3)).max(initial=0.0)
-    if eye_err > atol or np.any(np.linalg.det(m) < 0.0):
+    if not eye_err <= tol or np.any(np.linalg.det(m) < 0.0):
         raise InvalidValueError(
             f"R: not a rotation matrix (max |R Rᵀ − I| = {eye_err:.3g}, needs det R = +1)"
         )
@@ -358,16 +404,27 @@ def from_matrix(r: Any, atol: float = 1e-6) -> FloatArray:
 def from_axis_angle(axis: Any, angle: Any) -> FloatArray:
     """Unit quaternion cos(φ/2) + n sin(φ/2) of a rotation by φ [rad] about ``axis``.
 
-    The axis is normalized; a zero axis raises InvalidValueError.
+    The axis is normalized (any non-zero finite length); a zero axis raises
+    InvalidValueError, axis and angle shapes that do not broadcast ShapeError.
     """
     a = v.vec3(axis, "axis")
     phi = v.finite_array(angle, "angle")
-    n = np.sqrt(np.einsum("...i,...i->...", a, a))
-    if np.any(n < 1e-300):
+    # Scale by max |a_i| first so that |a| neither overflows nor underflows.
+    amax = np.abs(a).max(axis=-1, initial=0.0)
+    if np.any(amax == 0.0):
         raise InvalidValueError("axis: a rotation axis must be a non-zero vector")
-    u = a / n[..., None]
+    a = a / amax[..., None]
+    u = a / np.sqrt(np.einsum("...i,...i->...", a, a))[..., None]
     half = 0.5 * phi
-    out = np.empty(np.broadcast_shapes(u.shape[:-1], np.shape(half)) + (4,))
+    try:
+        lead = np.broadcast_shapes(u.shape[:-1], np.shape(half))
+    except ValueError:
+        raise ShapeError(
+            "axis, angle",
+            "shapes that broadcast together (axis (..., 3), angle (...))",
+            f"axis.shape = {u.shape} and angle.shape = {np.shape(half)}",
+        ) from None
+    out = np.empty(lead + (4,))
     out[..., 0] = np.cos(half)
     out[..., 1:] = u * np.sin(half)[..., None]
     return out
@@ -387,8 +444,23 @@ def to_axis_angle(q: Any) -> tuple[FloatArray, FloatArray]:
 
 
 def exp(q: Any) -> FloatArray:
-    """Quaternion exponential e^q = e^{q0} (cos|v| + v/|v| sin|v|), v = vect(q)."""
+    """Quaternion exponential e^q = e^{q0} (cos|v| + v/|v| sin|v|), v = vect(q).
+
+    Raises:
+        InvalidQuaternionError: non-finite or not (..., 4).
+        InvalidValueError: the result overflows float64 (q0 > ~709 or |v| > ~1e154).
+    """
     a = v.quat(q, "q", nonzero=False)
+    return _check_finite_result(_exp(a), "exp", q=a)
+
+
+def _exp(a: FloatArray) -> FloatArray:
+    """e^q of a checked (..., 4) array; overflow gives inf/NaN without warnings."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _exp_kernel(a)
+
+
+def _exp_kernel(a: FloatArray) -> FloatArray:
     vv = a[..., 1:]
     th = np.sqrt(np.einsum("...i,...i->...", vv, vv))
     # sin(θ)/θ without dividing by zero
@@ -416,8 +488,14 @@ def log(q: Any) -> FloatArray:
 
 
 def from_rotvec(rv: Any) -> FloatArray:
-    """Unit quaternion exp(φ n / 2) of a rotation vector φ n [rad]."""
-    return exp(_pure(0.5 * v.vec3(rv, "rotvec")))
+    """Unit quaternion exp(φ n / 2) of a rotation vector φ n [rad].
+
+    Raises:
+        ShapeError, InvalidValueError: not (..., 3), non-finite, or so large
+            (|φ| > ~1e154) that the result overflows float64.
+    """
+    r = v.vec3(rv, "rotvec")
+    return _check_finite_result(_exp(_pure(0.5 * r)), "from_rotvec", rotvec=r)
 
 
 def to_rotvec(q: Any) -> FloatArray:
@@ -450,10 +528,24 @@ def make_continuous(qs: Any, axis: int = 0) -> FloatArray:
 
     The first element keeps its sign. Use it on sampled trajectories (e.g.
     from ``pin.Quaternion(R)``, which picks its own sign).
+
+    Args:
+        qs: quaternions (..., N, ..., 4); the last axis holds the components.
+        axis: the sequence axis, an int with -ndim <= axis < ndim - 1 and
+            axis != -1 (not the component axis).
     """
-    a = np.moveaxis(v.quat(qs, "qs", nonzero=False), axis, 0).copy()
-    if a.ndim < 2:
-        raise ShapeError("qs", "a sequence of quaternions (N, ..., 4)", a.shape)
+    q = v.quat(qs, "qs", nonzero=False)
+    if q.ndim < 2:
+        raise ShapeError("qs", "a sequence of quaternions (N, ..., 4)", q.shape)
+    if isinstance(axis, (bool, np.bool_)) or not isinstance(axis, (int, np.integer)):
+        raise TypeError(f"axis: expected an int, got {type(axis).__name__}")
+    if not (-q.ndim <= axis < -1 or 0 <= axis < q.ndim - 1):
+        raise InvalidValueError(
+            f"axis: expected a sequence axis of qs (shape {q.shape}) other than the "
+            f"quaternion axis, i.e. {-q.ndim} <= axis <= -2 or 0 <= axis <= {q.ndim - 2}, "
+            f"got axis = {axis}"
+        )
+    a = np.moveaxis(q, axis, 0).copy()
     d = np.einsum("...i,...i->...", a[1:], a[:-1])
     flips = np.cumsum(d < 0.0, axis=0) % 2
     a[1:] = np.where(flips[..., None] == 1, -a[1:], a[1:])

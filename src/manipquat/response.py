@@ -279,13 +279,23 @@ def _scalar_basis(
     |y| < 1e-2 (which includes critical damping and its neighbourhood) their
     power series are used. The over-damped branch is written with the two real
     roots s1 = −ω_n²/(a + r), s2 = −(a + r) so that nothing overflows or cancels.
+    If (ω_n − a)(ω_n + a) overflows (gains above ~1e154), ω_d or r is computed
+    as max(ω_n, a)·√((1 − ρ)(1 + ρ)), ρ = min/max, which does not.
     """
     tt = np.asarray(t, dtype=np.float64).reshape(-1)
     a = 0.25 * k
     wn2 = 0.5 * l
     wn = math.sqrt(wn2)
     d = (wn - a) * (wn + a)
-    y = d * tt * tt
+    if math.isfinite(d):
+        y = d * tt * tt
+    else:
+        hi_, lo_ = max(wn, a), min(wn, a)
+        rho = lo_ / hi_
+        wd_abs = hi_ * math.sqrt((1.0 - rho) * (1.0 + rho))
+        d = math.copysign(math.inf, wn - a)
+        with np.errstate(over="ignore"):
+            y = math.copysign(1.0, wn - a) * np.square(wd_abs * tt)
     small = np.abs(y) < _SERIES_Y
     ys = np.where(small, y, 0.0)
     e = np.exp(-a * tt)
@@ -298,7 +308,7 @@ def _scalar_basis(
     if np.any(big):
         tb = tt[big]
         if d > 0.0:
-            wd = math.sqrt(d)
+            wd = math.sqrt(d) if math.isfinite(d) else wd_abs
             eb = e[big]
             cb = np.cos(wd * tb)
             sb = np.sin(wd * tb) / wd
@@ -306,7 +316,7 @@ def _scalar_basis(
             g[big] = eb * sb
             dg[big] = eb * (cb - a * sb)
         else:
-            r = math.sqrt(-d)
+            r = math.sqrt(-d) if math.isfinite(d) else wd_abs
             s2 = -(a + r)
             s1 = -wn2 / (a + r)
             e1 = np.exp(s1 * tb)
@@ -424,7 +434,8 @@ def error_response(
     tt = _times(t)
     x0 = m0 - _ONE
     if isinstance(kk, float) and isinstance(ll, float):
-        f, df, g, dg = _scalar_basis(tt, kk, ll)
+        with np.errstate(over="ignore", invalid="ignore"):  # huge gains: checked below
+            f, df, g, dg = _scalar_basis(tt, kk, ll)
         mu = _ONE + x0 * f[..., None] + d0 * g[..., None]
         dmu = x0 * df[..., None] + d0 * dg[..., None]
     else:
@@ -433,6 +444,12 @@ def error_response(
         z = z.reshape((*tt.shape, 8))
         mu = _ONE + z[..., :4]
         dmu = z[..., 4:].copy()
+    if not (np.isfinite(mu).all() and np.isfinite(dmu).all()):
+        raise InvalidValueError(
+            f"error_response: the solution overflows float64 for k = {np.asarray(kk).tolist()}, "
+            f"l = {np.asarray(ll).tolist()}, max t = {float(tt.max(initial=0.0)):.3g} s; "
+            "use gains and times of moderate size"
+        )
     n2 = _norm2(mu)
     with np.errstate(divide="ignore", invalid="ignore"):
         omega0 = 2.0 * np.einsum("...i,...i->...", mu, dmu) / n2
@@ -504,7 +521,13 @@ def gains_from_frequency(omega_n: float, zeta: float) -> tuple[float, float]:
     """
     wn = v.positive_float(omega_n, "omega_n")
     z = v.positive_float(zeta, "zeta")
-    return 4.0 * z * wn, 2.0 * wn * wn
+    k, l = 4.0 * z * wn, 2.0 * wn * wn
+    if not (math.isfinite(k) and math.isfinite(l) and k > 0.0 and l > 0.0):
+        raise InvalidGainError(
+            f"omega_n = {wn}, zeta = {z} give gains k = {k}, l = {l} outside float64 "
+            "(need finite k > 0, l > 0; roughly 1e-150 < omega_n < 1e150)"
+        )
+    return k, l
 
 
 def natural_frequency_damping(k: float, l: float) -> tuple[float, float]:
@@ -519,7 +542,7 @@ def natural_frequency_damping(k: float, l: float) -> tuple[float, float]:
     """
     kk = v.positive_float(k, "k")
     ll = v.positive_float(l, "l")
-    return math.sqrt(0.5 * ll), kk / (2.0 * math.sqrt(2.0 * ll))
+    return math.sqrt(0.5 * ll), kk / (2.0 * math.sqrt(2.0) * math.sqrt(ll))
 
 
 def _tolerance(tol: Any) -> float:
@@ -529,6 +552,20 @@ def _tolerance(tol: Any) -> float:
             f"tol: expected 0 < tol < 1 (a fraction of the initial error), got {x}"
         )
     return x
+
+
+_ZETA_MIN = 1e-9
+_ZETA_MAX = 1e9
+
+
+def _settling_zeta(zeta: float) -> float:
+    """ζ within [1e-9, 1e9], where :func:`_settling_dimensionless` is accurate and fast."""
+    if not _ZETA_MIN <= zeta <= _ZETA_MAX:
+        raise InvalidGainError(
+            f"zeta: the settling time is computed for damping ratios "
+            f"{_ZETA_MIN:g} <= zeta <= {_ZETA_MAX:g}, got zeta = {zeta:.6g}"
+        )
+    return zeta
 
 
 def _settling_dimensionless(zeta: float, tol: float) -> float:
@@ -548,14 +585,19 @@ def _settling_dimensionless(zeta: float, tol: float) -> float:
         half = math.pi / math.sqrt(wd2)
         decay = zeta * half  # ln of the ratio of successive extrema of |f|
         n = int(math.log(1.0 / tol) / decay)
-        while math.exp(-(n + 1) * decay) >= tol:
-            n += 1
-        while n > 0 and math.exp(-n * decay) < tol:
-            n -= 1
+        for _ in range(4):  # rounding of the closed form; one step is enough
+            if math.exp(-(n + 1) * decay) >= tol:
+                n += 1
+            elif n > 0 and math.exp(-n * decay) < tol:
+                n -= 1
+            else:
+                break
         lo, hi, sign = n * half, (n + 1) * half, (-1.0) ** n
     else:
         lo, hi, sign = 0.0, 1.0, 1.0
-        while fval(hi) > tol:
+        for _ in range(1100):  # f(τ) <= e^{−τ/(4ζ)}-ish: ~40 doublings for ζ <= 1e9
+            if not fval(hi) > tol:
+                break
             lo, hi = hi, 2.0 * hi
     for _ in range(200):
         mid = 0.5 * (lo + hi)
@@ -586,9 +628,19 @@ def settling_time(k: float, l: float, tol: float = 0.02) -> float:
 
     Returns:
         t_s [s].
+
+    Raises:
+        InvalidGainError: k, l not finite and positive, or a damping ratio
+            ζ = k/(2√(2l)) outside [1e-9, 1e9].
+        InvalidValueError: tol outside (0, 1), or t_s overflows float64.
     """
     wn, zeta = natural_frequency_damping(k, l)
-    return _settling_dimensionless(zeta, _tolerance(tol)) / wn
+    ts = _settling_dimensionless(_settling_zeta(zeta), _tolerance(tol)) / wn
+    if not math.isfinite(ts):
+        raise InvalidValueError(
+            f"settling_time: t_s overflows float64 for k = {k}, l = {l} (omega_n = {wn:.3g})"
+        )
+    return ts
 
 
 def gains_from_settling_time(
@@ -603,13 +655,18 @@ def gains_from_settling_time(
 
     Args:
         ts: settling time [s], > 0.
-        zeta: damping ratio ζ [-], > 0.
+        zeta: damping ratio ζ [-], 1e-9 <= ζ <= 1e9.
         tol: fraction of the initial error, 0 < tol < 1.
 
     Returns:
         (k [1/s], l [1/s²]).
+
+    Raises:
+        InvalidGainError: ζ outside [1e-9, 1e9], or gains that overflow float64.
+        InvalidTimeError: ts not finite and positive.
+        InvalidValueError: tol outside (0, 1).
     """
     t = v.positive_time(ts, "ts")
-    z = v.positive_float(zeta, "zeta")
+    z = _settling_zeta(v.positive_float(zeta, "zeta"))
     wn = _settling_dimensionless(z, _tolerance(tol)) / t
     return gains_from_frequency(wn, z)
