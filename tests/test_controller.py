@@ -15,6 +15,7 @@ from manipquat.exceptions import (
     InvalidGainError,
     InvalidQuaternionError,
     InvalidTimeError,
+    InvalidValueError,
     ManipQuatError,
     ShapeError,
 )
@@ -260,3 +261,92 @@ def test_fast_update_equals_reference(frame, prog):
     assert fast.tensor == pytest.approx(ref.tensor, abs=1e-12)
     assert fast.omega0 == pytest.approx(ref.omega0, abs=1e-12)
     assert fast.state.t == pytest.approx(ref.state.t, abs=1e-12)
+
+
+# ---------------------------------------------------------------------------
+# review fixes
+# ---------------------------------------------------------------------------
+
+
+def test_reset_without_omega_reanchors_on_first_update_at_t0():
+    """reset(t0, lam) without ω, then update at t0 with ω: the same anchor, sign and state as
+    a controller reset with that ω (the fast path steps aside for that first call)."""
+    prog = programs()["precessing_spin"]
+    om = np.array([0.9, -0.4, 1.3])
+    a = OrientationController(prog, K, L)
+    a.reset(0.0, LAM0)
+    b = OrientationController(prog, K, L)
+    b.reset(0.0, LAM0, om)
+    for i in range(5):
+        ea, eb = a.update(i * 1e-3, LAM0, om, 1e-3), b.update(i * 1e-3, LAM0, om, 1e-3)
+        np.testing.assert_array_equal(ea, eb)
+    np.testing.assert_array_equal(a.initial_error[1], b.initial_error[1])
+    assert a.sign == b.sign and a.tensor == b.tensor
+    assert a.health.deviation == pytest.approx(b.health.deviation, abs=1e-15)
+
+
+def test_rejected_first_update_leaves_controller_uninitialized():
+    """A first update that fails (absurd ω, or a program failing inside the step) raises and
+    leaves the controller uninitialized."""
+    c = OrientationController(programs()["precessing_spin"], K, L, recovery="off")
+    with pytest.raises(InvalidValueError, match=r"omega.*\[0, 10000\]"):
+        c.update(0.0, LAM0, [1e200, 0.0, 0.0], 1e-3)
+    assert not c.initialized
+
+    class _FailsLater:
+        def at(self, t):
+            if t > 0.0:
+                raise InvalidTimeError(f"t = {t} outside the program")
+            return ConstantOrientation(LAM0).at(t)
+
+    c = OrientationController(_FailsLater(), K, L)
+    with pytest.raises(InvalidTimeError):
+        c.update(0.0, LAM0, OMEGA0, 1e-3)
+    assert not c.initialized
+
+
+def test_strapdown_validates_lam_after_first_update():
+    """Strapdown mode: a λ⁺ given after the first update is validated (then ignored)."""
+    c = OrientationController(programs()["precessing_spin"], K, L, mode="strapdown")
+    c.update(0.0, LAM0, OMEGA0, 1e-3)
+    with pytest.raises(InvalidQuaternionError, match="lam"):
+        c.update(1e-3, [math.nan, 0.0, 0.0, 0.0], OMEGA0, 1e-3)
+    with pytest.raises(TypeError, match="lam"):
+        c.update(1e-3, "abc", OMEGA0, 1e-3)
+    e1 = c.update(1e-3, Q.identity(), OMEGA0, 1e-3)  # valid: ignored
+    d = OrientationController(programs()["precessing_spin"], K, L, mode="strapdown")
+    d.update(0.0, LAM0, OMEGA0, 1e-3)
+    np.testing.assert_array_equal(e1, d.update(1e-3, None, OMEGA0, 1e-3))
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_absurd_omega_and_dt_are_rejected_without_warnings(fast):
+    """|ω| > OMEGA_MAX and dt > DT_MAX raise (naming the bound), with no numpy warning."""
+    import warnings
+
+    c = OrientationController(programs()["precessing_spin"], K, L, fast=fast)
+    c.update(0.0, LAM0, OMEGA0, 1e-3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InvalidValueError, match=r"\[0, 10000\] rad/s"):
+            c.update(1e-3, LAM0, np.array([1e200, 0.0, 0.0]), 1e-3)
+        with pytest.raises(InvalidValueError, match="omega"):
+            c.update(1e-3, LAM0, np.array([2e4, 0.0, 0.0]), 1e-3)
+        with pytest.raises(InvalidTimeError, match=r"\(0, 1\] s"):
+            c.update(1e-3, LAM0, OMEGA0, 1e300)
+    c.update(1e-3, LAM0, OMEGA0, 1e-3)  # still usable
+
+
+def test_set_states_validates():
+    """set_states rejects non-finite or non-positive |λ|, non-finite ω0 and a bad λ⁺."""
+    c = OrientationController(programs()["precessing_spin"], K, L)
+    c.reset(0.0, LAM0)
+    for states, lam in (([math.nan, 0.0], LAM0), ([0.0, 0.0], LAM0), ([1.0, math.inf], LAM0)):
+        with pytest.raises(InvalidValueError, match="states"):
+            c.set_states(0.0, states, lam)
+    with pytest.raises(InvalidQuaternionError, match="lam"):
+        c.set_states(0.0, [1.0, 0.0], [0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(ShapeError, match="states"):
+        c.set_states(0.0, [1.0], LAM0)
+    c.set_states(1.0, [0.9, -0.1], LAM0)
+    assert c.tensor == 0.9 and c.omega0 == -0.1 and c.state.t == 1.0

@@ -601,3 +601,26 @@ def test_end_link_state_checks_shapes():
         EndLinkState(**{**good, "lam": np.zeros(3)})
     with pytest.raises(ShapeError, match="jac_inertial"):
         EndLinkState(**{**good, "jac_inertial": np.zeros((3, 4))})
+
+
+@pytest.mark.parametrize("robot", ["wrist", "ur5"])
+def test_last_damped_records_the_damped_solve(robot):
+    """last_damped is True after a damped least-squares solve (σ_min < threshold) and False
+    after an exact one, in both joint_accelerations and joint_accelerations_reference."""
+    m = Manipulator.wrist() if robot == "wrist" else Manipulator.from_example_robot_data(robot)
+    q_ok = m.reference_q if robot != "wrist" else np.array([0.1, 0.3, -0.2])
+    dq = np.zeros(m.nq)
+    eps = np.array([0.1, -0.2, 0.3])
+    assert m.last_damped is False
+    m.joint_accelerations(q_ok, dq, eps)
+    assert m.end_link(q_ok, dq).singularity > m.singularity_threshold
+    assert m.last_damped is False
+    m.damping = 0.1
+    m.singularity_threshold = 1e9  # every configuration counts as near-singular
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SingularityWarning)
+        m.joint_accelerations(q_ok, dq, eps)
+    assert m.last_damped is True
+    m.singularity_threshold = 0.05
+    m.joint_accelerations_reference(q_ok, dq, eps)
+    assert m.last_damped is False

@@ -93,3 +93,51 @@ def test_wrist_through_gimbal_lock_is_survived():
     assert r.singularity.min() < m.singularity_threshold
     assert r.error_angle[-1] < 1e-3
     np.testing.assert_allclose(Q.angle(Q.mul(r.lam[-1], Q.conj(r.lam_prog[-1]))), r.error_angle[-1])
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_damped_steps_are_not_linear(mode, tmp_path):
+    """Through gimbal lock the ε → q̈ map is damped: those steps are flagged ``damped`` and not
+    ``linear`` (the designed error dynamics do not hold); the flags survive save/load."""
+    m = mq.Manipulator.wrist()
+    prog = RotationChain([[0.0, 1.0, 0.0]], [_Bump(math.radians(89.9), 5.0)])
+    ctrl = mq.OrientationController(prog, 4.0, 8.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SingularityWarning)
+        r = mq.simulate(m, ctrl, np.zeros(3), None, duration=6.0, dt=2e-3, mode=mode)
+    assert r.singularity.min() < m.singularity_threshold
+    assert r.damped.any() and r.n_damped == r.meta["n_damped"] > 0
+    assert not r.linear[r.damped].any()
+    assert not r.linear.all()
+    back = mq.SimResult.load(r.save(tmp_path / "run.npz"))
+    np.testing.assert_array_equal(back.damped, r.damped)
+
+
+def test_joint_limit_warning_is_issued_once_per_run():
+    """A run in which the acceleration limit binds issues exactly one JointLimitWarning
+    naming the limit and when it first bound; a run within the limits issues none."""
+    from manipquat.exceptions import JointLimitWarning
+
+    plant, ctrl, q0, dq0 = build_scenario("wrist", "turn", k=40.0, l=800.0)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        r = mq.simulate(plant, ctrl, q0, dq0, duration=1.0, dt=1e-3)
+    lim = [x for x in w if issubclass(x.category, JointLimitWarning)]
+    assert r.limit_flags.any() and len(lim) == 1
+    assert "limit first at t =" in str(lim[0].message)
+    plant, ctrl, q0, dq0 = build_scenario("wrist", "turn")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        r = mq.simulate(plant, ctrl, q0, dq0, duration=1.0, dt=1e-3)
+    assert not r.limit_flags.any()
+    assert not [x for x in w if issubclass(x.category, JointLimitWarning)]
+
+
+def test_demo_summary_labels_the_error_angle_settling_time():
+    """The demo's settling rows say they are the error-angle 2 % time (not settling_time's)."""
+    from manipquat.demos import format_summary, run_demo
+
+    run, s, _ = run_demo("rigid-body", "hold", duration=2.0, dt=1e-2)
+    text = format_summary("rigid-body", run, s)
+    assert "error-angle settling time (2 %), predicted by the closed form" in text
+    assert "error-angle settling time (2 %), measured" in text

@@ -324,3 +324,51 @@ def test_simulate_arguments_are_validated():
         simulate(RigidBody(), ctrl, [0.0, 0.0, 0.0, 0.0])
     with pytest.raises(ConfigError, match="stuck_joints"):
         simulate(RigidBody(), ctrl, LAM0, duration=0.1, actuator=ActuatorModel(stuck_joints=(5,)))
+
+
+# ---------------------------------------------------------------------------
+# review fixes
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_gyro_sensor_needs_a_strapdown_controller(mode):
+    """sensor='gyro' with a measured-mode controller raises ConfigError up front naming the
+    mode and the fix; with mode='strapdown' (what build_scenario makes for the gyro) it runs."""
+    from manipquat.demos import build_scenario, run_demo
+
+    prog = programs()["precessing_spin"]
+    kw = dict(duration=0.2, dt=1e-3, mode=mode, sensor="gyro")
+    with pytest.raises(ConfigError, match=r"mode='measured'.*mode='strapdown'"):
+        simulate(RigidBody(), OrientationController(prog, K, L), LAM0, OMEGA0, **kw)
+    ctrl = OrientationController(prog, K, L, mode="strapdown")
+    assert np.isfinite(simulate(RigidBody(), ctrl, LAM0, OMEGA0, **kw).mu).all()
+    _, c, _, _ = build_scenario("rigid-body", "turn", sensor="gyro")
+    assert c.mode == "strapdown"
+    run, _, _ = run_demo("rigid-body", "turn", duration=0.5, dt=1e-3, mode=mode, sensor="gyro")
+    assert run.meta["sensor"] == "gyro" and np.isfinite(run.mu).all()
+
+
+def test_load_checks_shapes_and_predicted_error_checks_meta(tmp_path):
+    """SimResult.load rejects a truncated or mis-shaped array (ConfigError naming the file and
+    the array); predicted_error raises ConfigError when meta lacks the Chelnokov initial error."""
+    ctrl = OrientationController(ConstantOrientation([1.0, 0, 0, 0]), K, L)
+    r = simulate(RigidBody(), ctrl, LAM0, OMEGA0, duration=0.1, dt=1e-2)
+    good = r.save(tmp_path / "good.npz")
+    back = SimResult.load(good)
+    assert back.equals(r) and back.damped.shape == r.t.shape
+    with np.load(good) as z:
+        data = {k: z[k] for k in z.files}
+    for name, bad in (("t", data["t"][:-1]), ("lam", data["lam"][:, :3]), ("eps", data["eps"][0])):
+        d = dict(data)
+        d[name] = bad
+        p = tmp_path / f"bad_{name}.npz"
+        np.savez(p, **d)
+        with pytest.raises(ConfigError, match=rf"bad_{name}\.npz.*{name}"):
+            SimResult.load(p)
+    d = dict(data)
+    d["meta"] = np.array('{"frame": "body", "law": "other"}')
+    np.savez(tmp_path / "alt.npz", **d)
+    alt = SimResult.load(tmp_path / "alt.npz")
+    with pytest.raises(ConfigError, match=r"'k'.*'other'"):
+        alt.predicted_error()

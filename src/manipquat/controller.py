@@ -60,6 +60,29 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
+#: Largest accepted |ω| of a measurement [rad/s] (far above any manipulator or
+#: spacecraft; larger values are sensor faults and would overflow the law).
+OMEGA_MAX = 1e4
+#: Largest accepted update step dt [s] (a controller period above 1 s is a unit error).
+DT_MAX = 1.0
+
+
+def _check_omega_bound(om: FloatArray, name: str = "omega") -> None:
+    a, b, c = om.tolist()
+    n2 = a * a + b * b + c * c  # Python floats: overflows to inf without warnings
+    if not n2 <= OMEGA_MAX * OMEGA_MAX:
+        raise InvalidValueError(
+            f"{name}: |ω| = {math.sqrt(n2):.6g} rad/s is outside the valid range "
+            f"[0, {OMEGA_MAX:g}] rad/s (got {om.tolist()})"
+        )
+
+
+def _check_dt_bound(dtf: float) -> None:
+    if dtf > DT_MAX:
+        raise InvalidTimeError(
+            f"dt: {dtf:.6g} s is outside the valid range (0, {DT_MAX:g}] s for one update"
+        )
+
 
 def _scalar_part(g: Gain) -> float:
     return float(g) if isinstance(g, float) else float(np.asarray(g).ravel()[0])
@@ -310,6 +333,7 @@ class OrientationController:
         self._t0 = math.nan
         self._mu0: FloatArray | None = None
         self._dmu0: FloatArray | None = None
+        self._reset_without_omega = False  # re-anchor with ω at the first update (see reset)
         # ---- robustness (issue 5); every check below is a float comparison when off
         self.eps_limit = (
             None if eps_limit is None else v.positive_float(eps_limit, "eps_limit [rad/s²]")
@@ -372,6 +396,7 @@ class OrientationController:
             and self.__dict__["_st"] is not None
             and self._pending is None
             and not self._was_off
+            and not self._reset_without_omega
         ):
             return None
         if self._fk is None:
@@ -402,7 +427,8 @@ class OrientationController:
         if not (
             math.isfinite(tf + dtf + om[0] + om[1] + om[2])
             and 1e-290 < n2 < 1e290
-            and dtf > 0.0
+            and 0.0 < dtf <= DT_MAX
+            and om[0] * om[0] + om[1] * om[1] + om[2] * om[2] <= OMEGA_MAX * OMEGA_MAX
             and tf >= tl - 1e-9 * max(1.0, abs(tl))
         ):
             return None  # the reference path raises the right error
@@ -490,14 +516,22 @@ class OrientationController:
             lam: orientation λ⁺(t0) (wxyz, normalized here).
             omega: angular velocity at t0 in the law's frame [rad/s] (optional; with
                 it the "predicted" sign rule accounts for the initial rate error).
+                Without it the initial rate error is taken as zero; if the first
+                :meth:`update` is at t0 (to 1e-12 s), the controller resets again
+                there with that update's ω, so the sign and the closed-form anchor
+                include the rate error.
         """
         t0f = v.time(t0, "t0")
         lam_a = v.quat_exact(lam, "lam")
         lam_u = lam_a / math.sqrt(float(lam_a @ lam_a))
         om = None if omega is None else v.vec3_exact(omega, "omega")
-        self._reinit(t0f, lam_u, om)
+        if om is not None:
+            _check_omega_bound(om)
+        with np.errstate(all="ignore"):
+            self._reinit(t0f, lam_u, om)
         self._clear_monitor()
         self._t_last = t0f
+        self._reset_without_omega = om is None
 
     def _reinit(self, t0f: float, lam_u: FloatArray, om: FloatArray | None) -> None:
         """|λ| = 1, ω0 = 0 and a fresh sign at t0f (reset and recovery)."""
@@ -547,9 +581,12 @@ class OrientationController:
         Args:
             t: time of the sample [s]; must not go backwards (it may differ from the
                 previous t + dt, e.g. with a jittery loop).
-            lam: measured orientation λ⁺ (wxyz), or ``None`` in strapdown mode.
-            omega: measured angular velocity in the law's frame [rad/s], (3,).
-            dt: time until the next update [s], > 0.
+            lam: measured orientation λ⁺ (wxyz), or ``None`` in strapdown mode (there a
+                λ⁺ given after the first update is validated and then ignored: the
+                controller integrates its own by (3.1)).
+            omega: measured angular velocity in the law's frame [rad/s], (3,),
+                |ω| <= ``OMEGA_MAX`` (1e4 rad/s).
+            dt: time until the next update [s], in (0, ``DT_MAX``] = (0, 1] s.
 
         Returns:
             ε, the commanded angular acceleration (3,) in the law's frame [rad/s²],
@@ -558,7 +595,8 @@ class OrientationController:
         Raises:
             InvalidTimeError, InvalidQuaternionError, ShapeError, InvalidValueError:
                 the call is rejected and the state is left unchanged (in tolerant
-                mode only for wrong shapes, types and times).
+                mode only for wrong shapes, types, times and out-of-range values;
+                a rejected first call leaves the controller uninitialized).
             BadMeasurementError: tolerant mode, too many rejected samples in a row.
         """
         fk = self._fast_kernel()
@@ -569,15 +607,34 @@ class OrientationController:
         return self._update_reference(t, lam, omega, dt)
 
     def _update_reference(self, t: Any, lam: Any, omega: Any, dt: Any) -> FloatArray:
-        """The readable reference implementation of :meth:`update` (same contract)."""
+        """The readable reference implementation of :meth:`update` (same contract).
+
+        numpy floating-point warnings are silenced: every result is checked for
+        finiteness and a failure raises (or recovers). A failing first call (the
+        one that resets) restores the controller as it was before the call.
+        """
+        first = self.__dict__["_st"] is None or self._reset_without_omega
+        snap = dict(self.__dict__) if first else None
+        try:
+            with np.errstate(all="ignore"):
+                return self._update_reference_impl(t, lam, omega, dt)
+        except Exception:
+            if snap is not None:
+                self.__dict__.clear()
+                self.__dict__.update(snap)
+            raise
+
+    def _update_reference_impl(self, t: Any, lam: Any, omega: Any, dt: Any) -> FloatArray:
         tf = v.time(t, "t")
         dtf = v.positive_time(dt, "dt")
+        _check_dt_bound(dtf)
         hold = self.on_bad_measurement == "hold"
         if hold:
             om = _shaped(omega, (3,), "omega", ShapeError)
             lam_in = None if lam is None else _shaped(lam, (4,), "lam", InvalidQuaternionError)
         else:
             om = v.vec3_exact(omega, "omega")
+            _check_omega_bound(om)
         if self.mode == "strapdown":
             if lam is not None and self._state is None:
                 lam_u = quat.normalize(v.quat_exact(lam, "lam"))
@@ -587,6 +644,8 @@ class OrientationController:
                     "or pass lam on the first update"
                 )
             else:
+                if lam is not None:
+                    v.quat_exact(lam, "lam")  # validated, then ignored (λ⁺ is integrated)
                 lam_u = self._state.lam
         else:
             if lam is None:
@@ -603,8 +662,13 @@ class OrientationController:
         rejected = False
         if hold:
             lam_u, om, rejected = self._screen(tf, lam_u, om)
+            _check_omega_bound(om)
         if self._state is None:
             self.reset(tf, lam_u, om)
+        elif self._reset_without_omega and abs(tf - self._t0) <= 1e-12:
+            # reset(t0, lam) had no ω: re-anchor (and re-choose the sign) with this ω
+            self.reset(tf, lam_u if self.mode == "measured" else self._state.lam, om)
+        self._reset_without_omega = False
         st = self.state
         if self.mode == "measured" and float(lam_u @ st.lam) < 0.0:
             lam_u = -lam_u  # keep λ⁺ sign-continuous
@@ -885,8 +949,11 @@ class OrientationController:
     ) -> tuple[FloatArray, FloatArray]:
         """Pure law at (t, λ⁺, ω, (|λ|, ω0)): returns (ε, d/dt (|λ|, ω0)).
 
-        Unchecked: for simulators that integrate the controller's states
-        together with the plant (call :meth:`reset` first for the sign).
+        Internal, for simulators that integrate the controller's states together
+        with the plant (call :meth:`reset` first for the sign): the inputs are
+        trusted and NOT validated (it runs in every Runge–Kutta stage). Pass a unit
+        λ⁺ (4,), a finite ω (3,) and states (|λ| > 0, ω0); otherwise the result is
+        undefined (it may raise a bare numpy/Python error or return non-finite values).
         """
         ten = float(states[0])
         w0 = float(states[1])
@@ -904,13 +971,34 @@ class OrientationController:
         return np.array([st.tensor, st.omega0])
 
     def set_states(self, t: float, states: FloatArray, lam: FloatArray) -> None:
-        """Overwrite the state (used by a simulator at the end of a continuous run)."""
+        """Overwrite the state (used by a simulator at the end of a continuous run).
+
+        Args:
+            t: time of the state [s] (finite).
+            states: (|λ|, ω0) with |λ| > 0 finite and ω0 finite.
+            lam: unit λ⁺ (4,), finite and non-zero (normalized here).
+
+        Raises:
+            InvalidTimeError, InvalidValueError, ShapeError, InvalidQuaternionError:
+                bad input; the state is left unchanged.
+        """
+        tf = v.time(t, "t")
+        st = v._to_float_array(states, "states")
+        if st.shape != (2,):
+            raise ShapeError("states", "shape (2,) = (|λ|, ω0)", st.shape)
+        ten, w0 = float(st[0]), float(st[1])
+        if not (math.isfinite(ten) and ten > 0.0):
+            raise InvalidValueError(f"states[0] = |λ|: expected a finite value > 0, got {ten}")
+        if not math.isfinite(w0):
+            raise InvalidValueError(f"states[1] = ω0: expected a finite value, got {w0}")
+        lam_a = v.quat_exact(lam, "lam")
+        sign = self.sign
         self._state = ControllerState(
-            t=float(t),
-            tensor=float(states[0]),
-            omega0=float(states[1]),
-            sign=self.sign,
-            lam=np.array(lam, dtype=float),
+            t=tf,
+            tensor=ten,
+            omega0=w0,
+            sign=sign,
+            lam=lam_a / math.sqrt(float(lam_a @ lam_a)),
         )
 
     def describe(self) -> dict[str, Any]:

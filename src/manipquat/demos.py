@@ -88,8 +88,12 @@ def build_scenario(
     k: float | None = None,
     l: float | None = None,
     error_deg: float = 35.0,
+    sensor: str = "state",
 ) -> tuple[Any, OrientationController, np.ndarray, np.ndarray]:
     """(plant, controller, q0, dq0) of a demo scenario.
+
+    With ``sensor="gyro"`` the controller runs in ``mode="strapdown"`` (it
+    integrates λ⁺ by (3.1) from the body gyro; body frame only).
 
     The program starts at the orientation of the robot's start configuration
     turned by ``error_deg`` about a fixed tilted axis, so the run begins with an
@@ -101,6 +105,13 @@ def build_scenario(
         raise ConfigError(f"unknown program {program!r}; choose one of: {', '.join(PROGRAMS)}")
     if frame not in ("body", "inertial"):
         raise ConfigError(f"unknown frame {frame!r}; choose one of: body, inertial")
+    if sensor not in ("state", "gyro"):
+        raise ConfigError(f"unknown sensor {sensor!r}; choose one of: state, gyro")
+    if sensor == "gyro" and frame != "body":
+        raise ConfigError(
+            f"sensor='gyro' needs frame='body' (strapdown (3.1) integrates body rates), "
+            f"got frame={frame!r}"
+        )
     kk = 4.0 if k is None else k
     ll = 8.0 if l is None else l
     plant = _make_plant(robot)
@@ -123,7 +134,13 @@ def build_scenario(
         prog = precessing_spin(0.6, 0.3, 0.25, lam_const=lam_prog0)
     else:
         prog = PlaneEulerTurn(lam_prog0, lam_prog0, 1.0)
-    ctrl = OrientationController(prog, kk, ll, frame=frame)  # type: ignore[arg-type]
+    ctrl = OrientationController(
+        prog,
+        kk,
+        ll,
+        frame=frame,  # type: ignore[arg-type]
+        mode="strapdown" if sensor == "gyro" else "measured",
+    )
     return plant, ctrl, q0, dq0
 
 
@@ -202,7 +219,7 @@ def run_demo(
         sensor: ``"state"`` or ``"gyro"``.
     """
     plant, ctrl, q0, dq0 = build_scenario(
-        robot, program, frame=frame, k=k, l=l, error_deg=error_deg
+        robot, program, frame=frame, k=k, l=l, error_deg=error_deg, sensor=sensor
     )
     run = simulate(
         plant,
@@ -351,19 +368,24 @@ def format_summary(robot: str, run: SimResult, s: DemoSummary) -> str:
     """The short table printed by ``manipquat demo``."""
     m = run.meta
     ddq_unit = "rad/s²" if robot != "rigid-body" else "rad/s² (|ε|)"
+    # the settling rows are for the error angle (2 % of its initial value), not the
+    # |μ − 1| criterion of manipquat.settling_time
+    W = 64
+    ts_pred = "error-angle settling time (2 %), predicted by the closed form [s]"
+    ts_meas = "error-angle settling time (2 %), measured [s]"
     rows = [
         f"manipquat demo: {robot}, {m['frame']} law, k = {m['k']}, l = {m['l']}, "
         f"{run.t[-1] - run.t[0]:.1f} s at dt = {m['dt'] * 1e3:g} ms",
         "",
-        f"  {'quantity':<44}{'value':>14}",
-        f"  {'-' * 58}",
-        f"  {'settling time (2 %), predicted [s]':<44}{s.settling_predicted:>14.3f}",
-        f"  {'settling time (2 %), measured [s]':<44}{s.settling_measured:>14.3f}",
-        f"  {'max |error − closed form of (2.2)/(2.3)|':<44}{s.max_deviation:>14.2e}",
-        f"  {'peak |q̈| [' + ddq_unit + ']':<44}{s.peak_ddq:>14.3f}",
-        f"  {'peak |ε| [rad/s²]':<44}{s.peak_eps:>14.3f}",
-        f"  {'final orientation error [deg]':<44}{s.final_error_deg:>14.2e}",
+        f"  {'quantity':<{W}}{'value':>14}",
+        f"  {'-' * (W + 14)}",
+        f"  {ts_pred:<{W}}{s.settling_predicted:>14.3f}",
+        f"  {ts_meas:<{W}}{s.settling_measured:>14.3f}",
+        f"  {'max |error − closed form of (2.2)/(2.3)|':<{W}}{s.max_deviation:>14.2e}",
+        f"  {'peak |q̈| [' + ddq_unit + ']':<{W}}{s.peak_ddq:>14.3f}",
+        f"  {'peak |ε| [rad/s²]':<{W}}{s.peak_eps:>14.3f}",
+        f"  {'final orientation error [deg]':<{W}}{s.final_error_deg:>14.2e}",
     ]
     if math.isfinite(s.min_singularity):
-        rows.append(f"  {'min singularity measure σ_min(J)':<44}{s.min_singularity:>14.3f}")
+        rows.append(f"  {'min singularity measure σ_min(J)':<{W}}{s.min_singularity:>14.3f}")
     return "\n".join(rows)

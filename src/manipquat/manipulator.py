@@ -695,6 +695,9 @@ class Manipulator:
         self._posture_list: list[float] = self._posture.tolist()
 
         # --- per-step state ---------------------------------------------------
+        #: whether the last joint_accelerations (or _reference) solve used damped least
+        #: squares (ρ > 0): then J q̈ ≠ ε − J̇ q̇ and the error dynamics are not the designed ones
+        self.last_damped = False
         self._zero_v = np.zeros(self._n)
         self._lam_ref: tuple[float, float, float, float] | None = None
         self._key_q: bytes | None = None
@@ -1259,7 +1262,8 @@ class Manipulator:
         class docstring for the exact, damped and redundant cases; for the wrist
         away from singularity the result equals (3.10) / (3.11). Reuses the
         kinematics of :meth:`end_link` for the same (q, q̇). Records
-        :attr:`last_singularity` and issues :class:`SingularityWarning` once
+        :attr:`last_singularity` and ``last_damped`` (ρ > 0: J q̈ ≠ b), and issues
+        :class:`SingularityWarning` once
         when σ_min drops below ``singularity_threshold`` (re-armed when it
         rises above again). :meth:`joint_accelerations_reference` is the same
         map written with numpy (tests keep both equal).
@@ -1315,6 +1319,7 @@ class Manipulator:
                 + j20 * j20 + j21 * j21 + j22 * j22
             )  # fmt: skip
             rho2 = self._rho2(s, tr, det_j * det_j)
+            self.last_damped = rho2 > 0.0
             if rho2 == 0.0:
                 # q̈ = J⁻¹ b = adj(J) b / det J  (for the wrist: (3.10) / (3.11))
                 if det_j == 0.0:
@@ -1341,6 +1346,7 @@ class Manipulator:
         # Redundant: q̈ = z + J⁺ (b − J z), z = −K_p (q − q_posture) − K_d q̇
         a00, a01, a02, a11, a12, a22, det_a = s._symmetric()
         rho2 = self._rho2(s, a00 + a11 + a22, det_a)
+        self.last_damped = rho2 > 0.0
         kp, kd = self._kp, self._kd
         z: list[float] = []
         jz0 = jz1 = jz2 = 0.0
@@ -1421,6 +1427,7 @@ class Manipulator:
         else:
             raise InvalidValueError(f"frame: expected 'body' or 'inertial', got {frame!r}")
         rho2 = self._damping2(s.singularity)
+        self.last_damped = rho2 > 0.0
         if self._n == 3 and rho2 == 0.0:
             sol: FloatArray = np.asarray(np.linalg.solve(jac, b), dtype=np.float64)
             return sol

@@ -48,6 +48,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
@@ -61,7 +62,7 @@ from . import _validate as v
 from . import quaternion as quat
 from ._validate import FloatArray
 from .controller import OrientationController, initial_error
-from .exceptions import ConfigError, InvalidJointStateError, ManipQuatError
+from .exceptions import ConfigError, InvalidJointStateError, JointLimitWarning, ManipQuatError
 from .response import error_response
 from .sensors import (
     ActuatorModel,
@@ -323,7 +324,10 @@ class SimResult:
         saturated: (N,) the command was scaled down at this step (the controller's
             ``eps_limit`` or the plant's acceleration limit); count: :attr:`n_saturated`.
         linear: (N,) the designed linear error dynamics held over this step (no
-            saturation, no limit, no rejected sample, no recovery, no stuck joint).
+            saturation, no limit, no rejected sample, no recovery, no stuck joint, no
+            damped least-squares solve).
+        damped: (N,) the map ε → q̈ used damped least squares at this step (near a
+            singularity J q̈ ≠ ε − J̇ q̇); count: :attr:`n_damped`.
         rejected: (N,) the sample of this control tick was rejected by the gate.
         recovered: (N,) the controller re-initialized (runaway recovery) at this step.
         health: (N,) |error − closed form| from the last anchor (t0, a recovery, or the
@@ -351,6 +355,12 @@ class SimResult:
     rejected: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     recovered: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     health: FloatArray = field(default_factory=lambda: np.zeros(0))
+    damped: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    @property
+    def n_damped(self) -> int:
+        """Number of steps whose ε → q̈ map was damped (near a singularity)."""
+        return int(np.count_nonzero(self.damped))
 
     @property
     def n_saturated(self) -> int:
@@ -390,11 +400,18 @@ class SimResult:
     def predicted_error(self) -> FloatArray:
         """Closed-form μ(t) (body) or μ*(t) (inertial) from the initial error in ``meta``."""
         m = self.meta
+        missing = [key for key in ("k", "l", "mu0", "dmu0") if key not in m]
+        if missing:
+            raise ConfigError(
+                f"predicted_error: meta has no {missing} (needed for the closed form of "
+                f"(2.2)/(2.3)); this run is not of the Chelnokov law "
+                f"(law = {m.get('law', 'unknown')!r})"
+            )
         k = np.asarray(m["k"], dtype=float)
         l = np.asarray(m["l"], dtype=float)
         kk: Any = float(k) if k.ndim == 0 else k
         ll: Any = float(l) if l.ndim == 0 else l
-        side = "left" if m["frame"] == "body" else "right"
+        side = "left" if m.get("frame", "body") == "body" else "right"
         return error_response(
             np.asarray(m["mu0"]), np.asarray(m["dmu0"]), kk, ll, self.t - self.t[0], side=side
         ).mu
@@ -431,7 +448,11 @@ class SimResult:
             meta = json.loads(str(data.pop("meta")))
         except ValueError as exc:
             raise ConfigError(f"{str(p)!r}: metadata is not valid JSON ({exc})") from None
-        return cls(meta=meta, **{n: data[n] for n in names if n != "meta" and n in data})
+        if not isinstance(meta, dict):
+            raise ConfigError(f"{str(p)!r}: metadata is not a JSON object")
+        arrays = {n: data[n] for n in names if n != "meta" and n in data}
+        _check_shapes(p, arrays)
+        return cls(meta=meta, **arrays)
 
     def equals(self, other: SimResult) -> bool:
         """Whether every array and the metadata are identical."""
@@ -450,8 +471,59 @@ class SimResult:
 # ---------------------------------------------------------------------------
 
 
+#: Trailing shape of each SimResult array (``None``: the plant's coordinate count).
+_TRAILING: dict[str, tuple[int | None, ...]] = {
+    "t": (),
+    "q": (None,),
+    "dq": (None,),
+    "ddq": (None,),
+    "lam": (4,),
+    "lam_prog": (4,),
+    "mu": (4,),
+    "mu_body": (4,),
+    "omega": (3,),
+    "eps": (3,),
+    "tensor": (),
+    "omega0": (),
+    "singularity": (),
+    "limit_flags": (3,),
+    "saturated": (),
+    "linear": (),
+    "rejected": (),
+    "recovered": (),
+    "health": (),
+    "damped": (),
+}
+
+
+def _check_shapes(p: Path, arrays: dict[str, Any]) -> None:
+    """Raise ConfigError (naming the file) unless the arrays share N and their trailing shapes.
+
+    Optional fields may be empty (files written before they existed).
+    """
+    t = np.asarray(arrays["t"])
+    if t.ndim != 1 or t.size == 0:
+        raise ConfigError(f"{str(p)!r}: 't' must be a non-empty 1-D array, got shape {t.shape}")
+    n = t.shape[0]
+    for name, a in arrays.items():
+        a = np.asarray(a)
+        if name in _OPTIONAL_FIELDS and a.size == 0:
+            continue
+        want = _TRAILING.get(name)
+        if want is None:
+            continue
+        ok = a.ndim == 1 + len(want) and a.shape[0] == n
+        ok = ok and all(w is None or w == g for w, g in zip(want, a.shape[1:], strict=False))
+        if not ok:
+            shape = ", ".join(["N"] + ["n" if w is None else str(w) for w in want])
+            raise ConfigError(
+                f"{str(p)!r}: array {name!r} has shape {a.shape}, expected ({shape},) "
+                f"with N = {n} (the length of 't'); the file is truncated or not a SimResult"
+            )
+
+
 #: SimResult fields added after the first file format (files without them still load).
-_OPTIONAL_FIELDS = ("saturated", "linear", "rejected", "recovered", "health")
+_OPTIONAL_FIELDS = ("saturated", "linear", "rejected", "recovered", "health", "damped")
 
 
 def _gain_meta(g: Any) -> Any:
@@ -527,7 +599,9 @@ def simulate(
             )
         from .fastsim import simulate_fast
 
-        return simulate_fast(plant, controller, q0, dq0, duration, dt, t0=t0, progress=progress)
+        res = simulate_fast(plant, controller, q0, dq0, duration, dt, t0=t0, progress=progress)
+        _warn_limits(res.t, res.limit_flags, str(res.meta.get("plant", "plant")))
+        return res
     for attr in ("frame", "reset", "update", "evaluate", "initial_states", "program_state"):
         if not hasattr(controller, attr):
             raise TypeError(
@@ -546,6 +620,16 @@ def simulate(
     if sensor == "gyro" and controller.frame != "body":
         raise ConfigError(
             "sensor='gyro' integrates (3.1) from body rates: use a body-frame controller"
+        )
+    if (
+        sensor == "gyro"
+        and isinstance(controller, OrientationController)
+        and controller.mode != "strapdown"
+    ):
+        raise ConfigError(
+            f"sensor='gyro' measures only the body rate, but the controller has "
+            f"mode={controller.mode!r}, which needs a measured orientation at every update: "
+            "create it with OrientationController(..., mode='strapdown') or use sensor='state'"
         )
     n_steps = round(T / h)
     if n_steps < 1:
@@ -601,6 +685,9 @@ def simulate(
     rejected = np.zeros(N, dtype=bool)
     recovered = np.zeros(N, dtype=bool)
     faulty = np.zeros(N, dtype=bool)  # actuator faults (stuck joints) active
+    damped = np.zeros(N, dtype=bool)  # damped least squares in the ε → q̈ map
+    damp_src = getattr(pl, "m", pl)  # a Manipulator records last_damped
+    damp_any = [False]  # some solve since the flag was cleared was damped
     om_true = np.empty((N, 3))
     lam_ref = [meas.lam.copy()]
 
@@ -663,6 +750,8 @@ def simulate(
         eps, srate = controller.evaluate(t, lam_m, om, states)
         eps_p = eps if dist is None else eps + dist.deterministic(t)
         ddq_raw, _ = pl.accelerations(qq, dd, eps_p, frame, mm, dq_est)
+        if getattr(damp_src, "last_damped", False):
+            damp_any[0] = True
         ddq, flags = pl.apply_limits(qq, dd, ddq_raw)
         dy = np.empty(ny)
         dy[: pl.nq] = pl.qdot(qq, dd)
@@ -717,14 +806,17 @@ def simulate(
             y[nx + ns :] = meas.lam
         for i in range(n_steps + 1):
             t = t0f + i * h
+            damp_any[0] = False
             k1, eps, ddq, flags, mm, om = rhs(t, y)
             record(i, t, y, eps, ddq, flags, mm, om, unpack(y)[2])
             faulty[i] = stuck_now(t)
             if i == n_steps:
+                damped[i] = damp_any[0]
                 break
             k2 = rhs(t + 0.5 * h, y + 0.5 * h * k1)[0]
             k3 = rhs(t + 0.5 * h, y + 0.5 * h * k2)[0]
             k4 = rhs(t + h, y + h * k3)[0]
+            damped[i] = damp_any[0]
             y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
             if stuck_on and stuck_now(t + h):
                 y[pl.nq : nx][stuck] = 0.0
@@ -767,6 +859,7 @@ def simulate(
 
         pipe = None if sm is None else _Pipeline(sm, pl, frame, gyro, h, cdt)
         lam_sd = meas.lam.copy() if gyro else None
+        hold_damped = False
         next_tick = 0
         for i in range(n_steps + 1):
             t = t0f + i * h
@@ -796,7 +889,9 @@ def simulate(
                     if dist.noise > 0.0 and pipe is not None:
                         eps_p = eps_p + dist.noise * pipe.dist_rng.standard_normal(3)
                 ddq_hold, _ = pl.accelerations(q_map, dq_map, eps_p, frame, mm_map, dq_est)
+                hold_damped = bool(getattr(damp_src, "last_damped", False))
             faulty[i] = stuck_now(t)
+            damped[i] = hold_damped
             if i == n_steps:
                 _, flags = prhs(x, ddq_hold, t)
                 record(
@@ -844,13 +939,15 @@ def simulate(
         for key in ("sign", "mu0", "dmu0"):  # the initial error stays the one at t0
             end.pop(key, None)
         meta.update(end)
-    linear = ~(saturated | rejected | recovered | faulty | rec["limit_flags"].any(axis=1))
+    linear = ~(saturated | rejected | recovered | faulty | damped | rec["limit_flags"].any(axis=1))
     err = mu if frame == "body" else mu_body
     anchors, health = _health(err, rec, om_true, linear, recovered, controller, frame, meta, chel)
     meta["anchors"] = anchors
     meta["n_saturated"] = int(saturated.sum())
     meta["n_rejected"] = int(rejected.sum())
     meta["n_recoveries"] = int(recovered.sum())
+    meta["n_damped"] = int(damped.sum())
+    _warn_limits(rec["t"], rec["limit_flags"], getattr(pl, "name", type(pl).__name__))
     if sm is not None:
         meta["sensors"] = sm.describe()
     if act is not None:
@@ -866,7 +963,30 @@ def simulate(
         rejected=rejected,
         recovered=recovered,
         health=health,
+        damped=damped,
         **rec,
+    )
+
+
+_LIMIT_NAMES = ("position", "velocity", "acceleration")
+
+
+def _warn_limits(t: FloatArray, flags: NDArray[np.bool_], plant: str) -> None:
+    """Issue one :class:`JointLimitWarning` per run if any joint limit bound."""
+    flags = np.asarray(flags, dtype=bool)
+    if flags.size == 0 or not flags.any():
+        return
+    first = [int(np.flatnonzero(flags[:, j])[0]) if flags[:, j].any() else -1 for j in range(3)]
+    parts = [
+        f"{name} limit first at t = {float(t[i]):.6g} s ({int(flags[:, j].sum())} steps)"
+        for j, (name, i) in enumerate(zip(_LIMIT_NAMES, first, strict=True))
+        if i >= 0
+    ]
+    warnings.warn(
+        f"{plant}: joint limits bound during the run ({'; '.join(parts)}); the error "
+        "dynamics were not the designed ones there (SimResult.limit_flags, .linear)",
+        JointLimitWarning,
+        stacklevel=3,
     )
 
 
