@@ -624,3 +624,10 @@ def test_last_damped_records_the_damped_solve(robot):
     m.singularity_threshold = 0.05
     m.joint_accelerations_reference(q_ok, dq, eps)
     assert m.last_damped is False
+
+
+def test_complex_and_string_joint_vectors_are_rejected(wrist):
+    """Complex joint arrays are not silently cast to real; strings are not numbers."""
+    for bad in (np.array([1j, 0, 0]), "abc", np.array(["a", "b", "c"])):
+        with pytest.raises(InvalidJointStateError):
+            wrist.end_link(bad, np.zeros(3))

@@ -1091,6 +1091,14 @@ class Manipulator:
         return a
 
     def _joint_vector_convert(self, x: Any, name: str) -> FloatArray:
+        if isinstance(x, (str, bytes)) or (
+            isinstance(x, (np.ndarray, np.generic)) and x.dtype.kind not in "fiu"
+        ):
+            what = type(x).__name__ if isinstance(x, (str, bytes)) else f"dtype {x.dtype}"
+            raise InvalidJointStateError(
+                f"{name}: expected {self._n} real numbers (joints "
+                f"{', '.join(self.joint_names)}), got {what}"
+            )
         try:
             a = np.asarray(x, dtype=np.float64)
         except (TypeError, ValueError):
