@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .exceptions import (
+    ConfigError,
     InvalidGainError,
     InvalidQuaternionError,
     InvalidTimeError,
@@ -151,3 +152,13 @@ def positive_float(x: Any, name: str) -> float:
     if not v > 0.0:
         raise InvalidGainError(f"{name}: expected {name} > 0 for a stable error equation, got {v}")
     return v
+
+
+def program_and_frame(program: Any, frame: Any) -> None:
+    """Check a program motion (anything with ``.at``) and a law frame ("body" | "inertial")."""
+    if not callable(getattr(program, "at", None)):
+        raise TypeError(
+            f"program: expected an object with .at(t) -> ProgramState, got {type(program).__name__}"
+        )
+    if frame not in ("body", "inertial"):
+        raise ConfigError(f"frame: expected 'body' or 'inertial', got {frame!r}")

@@ -288,13 +288,7 @@ class _StatelessLaw:
     n_states = 0
 
     def __init__(self, program: ProgramMotion, frame: Frame = "body") -> None:
-        if not callable(getattr(program, "at", None)):
-            raise TypeError(
-                "program: expected an object with .at(t) -> ProgramState, got "
-                f"{type(program).__name__}"
-            )
-        if frame not in ("body", "inertial"):
-            raise ConfigError(f"frame: expected 'body' or 'inertial', got {frame!r}")
+        v.program_and_frame(program, frame)
         self.program = program
         self.frame: Frame = frame
         self._t: float | None = None

@@ -469,8 +469,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if a.command is None:
         parser.print_help()
         return 2
+    return _guarded(lambda: a.func(a))
+
+
+def _guarded(run: Any) -> int:
+    """The CLI's error contract: our errors as one line with status 2, Ctrl-C as 130."""
     try:
-        return int(a.func(a))
+        return int(run())
+    except SystemExit as exc:
+        return int(exc.code) if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     except ManipQuatError as exc:
         print(f"manipquat: error: {_one_line(exc)}", file=sys.stderr)
         return 2
@@ -484,24 +491,15 @@ def _delegate(name: str, args: list[str]) -> int:
     import importlib
 
     modname = _DELEGATED[name][0]
-    try:
+
+    def run() -> int:
         if modname.startswith("benchmarks."):
             mod = _import_from_checkout(modname)
         else:
             mod = importlib.import_module(modname)
-    except ManipQuatError as exc:
-        print(f"manipquat: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
-    try:
         return int(mod.main(args))
-    except SystemExit as exc:
-        return int(exc.code) if isinstance(exc.code, int) else (0 if exc.code is None else 2)
-    except ManipQuatError as exc:
-        print(f"manipquat: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("manipquat: interrupted", file=sys.stderr)
-        return 130
+
+    return _guarded(run)
 
 
 def _import_from_checkout(modname: str) -> Any:

@@ -292,13 +292,7 @@ class OrientationController:
         tensor_min: float = 1e-3,
         fast: bool = True,
     ) -> None:
-        if not callable(getattr(program, "at", None)):
-            raise TypeError(
-                "program: expected an object with .at(t) -> ProgramState, got "
-                f"{type(program).__name__}"
-            )
-        if frame not in ("body", "inertial"):
-            raise ConfigError(f"frame: expected 'body' or 'inertial', got {frame!r}")
+        v.program_and_frame(program, frame)
         if mode not in ("measured", "strapdown"):
             raise ConfigError(f"mode: expected 'measured' or 'strapdown', got {mode!r}")
         if state not in ("tensor", "quaternion"):

@@ -59,21 +59,10 @@ def _program_floats(program: Any, sign: int) -> Callable[[float], ProgramFloats]
         sn = [sg * x for x in quat._mul1(p.start, quat._pure(p.axis)).tolist()]
         n0, n1, n2 = p.axis.tolist()
         m0, m1, m2 = p.axis_inertial.tolist()
-        t0, T, ang = p.t0, p.duration, p.angle
-        iT, iT2 = 1.0 / T, 1.0 / (T * T)
+        profile = p.profile  # the quintic profile, one definition (plain floats already)
 
         def at(t: float) -> ProgramFloats:
-            # the quintic profile of PlaneEulerTurn.profile
-            tau = (t - t0) / T
-            if tau <= 0.0:
-                th = dth = ddth = 0.0
-            elif tau >= 1.0:
-                th, dth, ddth = ang, 0.0, 0.0
-            else:
-                t2 = tau * tau
-                th = ang * (t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2))
-                dth = ang * (30.0 * t2 * (1.0 - 2.0 * tau + t2)) * iT
-                ddth = ang * (60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2)) * iT2
+            th, dth, ddth = profile(t)
             c, s = math.cos(0.5 * th), math.sin(0.5 * th)
             return (
                 c * st[0] + s * sn[0],
