@@ -100,10 +100,12 @@ def interleaved(fns: dict[str, Callable[[], Any]], n: int, warm: int = 200) -> d
 # ---------------------------------------------------------------------------
 
 
-def _robot(name: str) -> Any:
+def _robot(name: str, **kw: Any) -> Any:
     from manipquat import Manipulator
 
-    return Manipulator.wrist() if name == "wrist" else Manipulator.from_example_robot_data(name)
+    if name == "wrist":
+        return Manipulator.wrist(**kw)
+    return Manipulator.from_example_robot_data(name, **kw)
 
 
 def step_benchmarks(name: str, n: int) -> dict[str, Any]:
@@ -111,7 +113,7 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
     import pinocchio as pin
 
     from manipquat import OrientationController
-    from manipquat.fastsim import FastController, FastLoop
+    from manipquat.fastsim import FastLoop
     from manipquat.program import PlaneEulerTurn
 
     m = _robot(name)
@@ -129,9 +131,10 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
 
     ctrl = OrientationController(prog, 4.0, 8.0)
     ctrl.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
-    ctrl2 = OrientationController(prog, 4.0, 8.0)
-    ctrl2.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
-    fc = FastController(ctrl2)
+    # the same loop without numba (plain-float paths)
+    mp = _robot(name, backend="python")
+    ctrl2 = OrientationController(prog, 4.0, 8.0, backend="python")
+    ctrl2.reset(0.0, lam0, mp.end_link(q0, dq0).omega_body)
     ctrl4 = OrientationController(prog, 4.0, 8.0)
     ctrl4.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
     loop = FastLoop(m, ctrl4)
@@ -146,19 +149,19 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
         st["tl"] = st.get("tl", 0.0) + dt
         return st["tl"]
 
-    def user_loop() -> None:  # the documented loop, OrientationController.update as is
+    def user_loop() -> None:  # the documented loop, as the README shows it
         q, dq = nxt()
         s = m.end_link(q, dq)
         st["t"] += dt
         eps = ctrl.update(st["t"], s.lam, s.omega_body, dt)
         m.joint_accelerations(q, dq, eps)
 
-    def user_loop_fast_ctrl() -> None:  # same loop, proposed float controller kernel
+    def user_loop_python() -> None:  # the same loop with backend="python" (no numba)
         q, dq = nxt()
-        s = m.end_link(q, dq)
+        s = mp.end_link(q, dq)
         st["tf"] += dt
-        eps = fc.update(st["tf"], s.lam.tolist(), s.omega_body.tolist(), dt)
-        m.joint_accelerations(q, dq, np.array(eps))
+        eps = ctrl2.update(st["tf"], s.lam, s.omega_body, dt)
+        mp.joint_accelerations(q, dq, eps)
 
     def kin_and_map() -> None:
         q, dq = nxt()
@@ -173,7 +176,7 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
     z = np.zeros(m.nq)
     loc = pin.ReferenceFrame.LOCAL
 
-    def bare_pinocchio() -> None:  # the leanest Pinocchio sequence the step needs
+    def bare_pinocchio() -> None:  # the issue's sequence: FK + frame Jacobian + drift
         q, dq = nxt()
         pin.forwardKinematics(md, d, q, dq, z)
         pin.updateFramePlacement(md, d, fid)
@@ -181,6 +184,12 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
         pin.getFrameJacobian(md, d, fid, loc)
         pin.getFrameVelocity(md, d, fid, loc)
         pin.getFrameAcceleration(md, d, fid, loc)
+
+    d1 = md.createData()
+
+    def bare_one_pass() -> None:  # the one Pinocchio call end_link makes (numba backend)
+        q, dq = nxt()
+        pin.computeJointJacobiansTimeVariation(md, d1, q, dq)
 
     tt = {"t": 0.0}
     ctrl3 = OrientationController(prog, 4.0, 8.0)
@@ -192,10 +201,11 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
 
     fns: dict[str, Callable[[], Any]] = {
         "bare_pinocchio": bare_pinocchio,
+        "bare_pinocchio (one pass)": bare_one_pass,
         "end_link": end_link,
         "end_link+joint_accelerations": kin_and_map,
-        "user_loop (ctrl.update as is)": user_loop,
-        "user_loop (FastController)": user_loop_fast_ctrl,
+        f"documented loop ({m.backend})": user_loop,
+        "documented loop (python)": user_loop_python,
         f"FastLoop.step (fused, {backend})": lambda: loop.step(next_t(), *nxt(), dt),
     }
     nb = baselines.NumpyStep(m.model, m.frame_id, prog, 4.0, 8.0, q0, dq0)
@@ -396,22 +406,25 @@ def _fused(r: dict[str, Any]) -> float:
     return float(next(v["median_us"] for k, v in r.items() if k.startswith("FastLoop.step")))
 
 
+def _documented(r: dict[str, Any]) -> float:
+    """The documented loop with the default backend (numba if installed)."""
+    key = "documented loop (numba)"
+    return float(r[key if key in r else "documented loop (python)"]["median_us"])
+
+
 def _targets(res: dict[str, Any]) -> dict[str, tuple[float, float, bool]]:
     out: dict[str, tuple[float, float, bool]] = {}
     for robot in ("wrist", "ur5"):
         r = res["step"][robot]
         tgt = TARGETS[f"step_{robot}_us"]
-        for label, val in (
-            ("documented loop", r["user_loop (ctrl.update as is)"]["median_us"]),
-            ("loop w/ FastController", r["user_loop (FastController)"]["median_us"]),
-            ("FastLoop.step", _fused(r)),
-        ):
+        doc = _documented(r)
+        for label, val in (("documented loop", doc), ("FastLoop.step", _fused(r))):
             out[f"step_{robot}_us ({label})"] = (val, tgt, val <= tgt)
         # the load-independent form of the target: at most 2x the bare Pinocchio calls
-        rb = _fused(r) / r["bare_pinocchio"]["median_us"]
+        bare = r["bare_pinocchio"]["median_us"]
+        out[f"step_{robot} documented loop / bare Pinocchio"] = (doc / bare, 2.0, doc <= 2 * bare)
+        rb = _fused(r) / bare
         out[f"step_{robot} FastLoop / bare Pinocchio"] = (rb, 2.0, rb <= 2.0)
-        rd = r["user_loop (ctrl.update as is)"]["median_us"] / r["bare_pinocchio"]["median_us"]
-        out[f"step_{robot} documented loop / bare Pinocchio"] = (rd, 2.0, rd <= 2.0)
         rtf = res["rtf"][robot]["simulate_fast rtf"]
         out[f"rtf_{robot}"] = (rtf, TARGETS[f"rtf_{robot}"], rtf >= TARGETS[f"rtf_{robot}"])
     ur = res["step"]["ur5"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 
 import numpy as np
@@ -230,14 +231,27 @@ def test_measured_sign_flip_is_absorbed():
         np.testing.assert_array_equal(ea, eb)
 
 
+@pytest.mark.parametrize(
+    "backend",
+    [
+        pytest.param(
+            "numba",
+            marks=pytest.mark.skipif(
+                importlib.util.find_spec("numba") is None, reason="needs numba"
+            ),
+        ),
+        "python",
+    ],
+)
 @pytest.mark.parametrize("frame", ["body", "inertial"])
 @pytest.mark.parametrize("prog", ["euler_turn", "paper_chain", "hold"])
-def test_fast_update_equals_reference(frame, prog):
-    """update()'s plain-float fast path gives the reference path's ε and states to 1e-12,
-    through sign flips of the measurement, a rejected call, and a re-read of health/last.
+def test_fast_update_equals_reference(frame, prog, backend):
+    """update()'s fast paths (compiled, plain floats) give the reference path's ε and
+    states to 1e-12, through sign flips of the measurement, a rejected call, and a re-read
+    of health/last (which the compiled path hands back to Python on demand).
     """
     rng = np.random.default_rng(21)
-    fast = OrientationController(programs()[prog], K, L, frame=frame)
+    fast = OrientationController(programs()[prog], K, L, frame=frame, backend=backend)
     ref = OrientationController(programs()[prog], K, L, frame=frame, fast=False)
     lam, om = LAM0.copy(), OMEGA0.copy()
     dt = 2e-3
@@ -252,8 +266,14 @@ def test_fast_update_equals_reference(frame, prog):
                 with pytest.raises(InvalidQuaternionError):
                     c.update(t + dt, np.array([np.nan, 0, 0, 0]), om, dt)
         if i % 50 == 0:
-            assert fast.health.deviation == pytest.approx(ref.health.deviation, abs=1e-12)
-            np.testing.assert_allclose(fast.last.eps, ref.last.eps, atol=1e-12)
+            hf, hr = fast.health, ref.health
+            assert hf.deviation == pytest.approx(hr.deviation, abs=1e-12)
+            assert (hf.t, hf.linear) == (hr.t, hr.linear)
+            assert hf.min_tensor == pytest.approx(hr.min_tensor, abs=1e-12)
+            lf, lr = fast.last, ref.last
+            np.testing.assert_allclose(lf.eps, lr.eps, atol=1e-12)
+            assert lf.omega0_rate == pytest.approx(lr.omega0_rate, abs=1e-12)
+            assert lf.tensor_rate == pytest.approx(lr.tensor_rate, abs=1e-12)
         # a body that roughly follows the command
         om = om + dt * (ea if frame == "body" else Q.rotate(Q.conj(lam), ea))
         lam = Q.normalize(Q.mul(lam, Q.from_rotvec(om * dt)))

@@ -35,12 +35,30 @@ FIELDS = (
 )
 
 
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+BACKENDS = [
+    pytest.param("numba", marks=pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")),
+    "python",
+]
+
+
+def _robot(name, **kw):
+    if name == "wrist":
+        return Manipulator.wrist(**kw)
+    return Manipulator.from_example_robot_data(name, **kw)
+
+
 @pytest.fixture(scope="module")
 def robots():
+    return {name: _robot(name) for name in ("wrist", "ur5", "panda")}
+
+
+@pytest.fixture(scope="module")
+def robots_by_backend():
     return {
-        "wrist": Manipulator.wrist(),
-        "ur5": Manipulator.from_example_robot_data("ur5"),
-        "panda": Manipulator.from_example_robot_data("panda"),
+        (name, b): _robot(name, backend=b)
+        for name in ("wrist", "ur5", "panda")
+        for b in (("numba", "python") if HAVE_NUMBA else ("python",))
     }
 
 
@@ -51,10 +69,16 @@ def _states(m, rng, n, spread=0.8):
     return q, rng.uniform(-1.5, 1.5, (n, m.nq))
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", ["wrist", "ur5", "panda"])
-def test_end_link_equals_reference(robots, name):
-    """Every field of the lean end_link equals the plain reference (both frames, λ, σ_min)."""
-    m = robots[name]
+def test_end_link_equals_reference(robots_by_backend, name, backend):
+    """Every field of the lean end_link equals the plain reference (both frames, λ, σ_min).
+
+    The reference uses other Pinocchio calls (forwardKinematics, getFrameVelocity,
+    getFrameClassicalAcceleration in both frames) and numpy's SVD.
+    """
+    m = robots_by_backend[name, backend]
+    assert m.backend == backend
     qs, dqs = _states(m, np.random.default_rng(11), 60)
     for q, dq in zip(qs, dqs, strict=True):
         s = m.end_link(q, dq)
@@ -65,11 +89,12 @@ def test_end_link_equals_reference(robots, name):
         np.testing.assert_allclose(s.singularity, r.singularity, atol=1e-9 if m.nq > 3 else TOL)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", ["wrist", "ur5", "panda"])
 @pytest.mark.parametrize("frame", ["body", "inertial"])
-def test_joint_accelerations_equal_reference(robots, name, frame):
-    """Q̈ of the float kernel = the numpy reference, undamped and damped (near singular)."""
-    m = robots[name]
+def test_joint_accelerations_equal_reference(robots_by_backend, name, frame, backend):
+    """Q̈ of the lean kernel = the numpy reference, undamped and damped (near singular)."""
+    m = robots_by_backend[name, backend]
     rng = np.random.default_rng(12)
     qs, dqs = _states(m, rng, 40)
     if name == "wrist":  # include the damped band around gimbal lock (β -> π/2)
@@ -83,6 +108,34 @@ def test_joint_accelerations_equal_reference(robots, name, frame):
         # relative to the size of q̈ (large in the damped band near gimbal lock)
         scale = max(1.0, float(np.abs(ref).max()))
         np.testing.assert_allclose(got, ref, atol=TOL * scale, rtol=0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("frame", ["forearm_link", "wrist_2_link", "tool0"])
+def test_end_link_of_an_inner_frame_and_strided_inputs(frame, backend):
+    """A frame that not every joint moves (zero Jacobian columns), strided q / q̇ views,
+    read-only arrays, and a replaced Pinocchio Data: all equal the reference."""
+    m = Manipulator.from_example_robot_data("ur5", frame=frame, backend=backend)
+    rng = np.random.default_rng(16)
+    qs, dqs = _states(m, rng, 20)
+    both = np.stack([qs, dqs], axis=2)  # (20, n, 2): both[:, :, 0] is strided
+    for i in range(20):
+        q, dq = both[i, :, 0], both[i, :, 1]
+        if i % 2:
+            q = q.copy()
+            q.flags.writeable = False
+        if i == 10:
+            m.data = m.model.createData()
+        s = m.end_link(q, dq)
+        r = m.end_link_reference(q, dq, lam_ref=s.lam)
+        for f in (*FIELDS, "lam"):
+            np.testing.assert_allclose(getattr(s, f), getattr(r, f), atol=TOL, rtol=0, err_msg=f)
+        eps = rng.uniform(-3, 3, 3)
+        if frame == "tool0":  # a singular J (zero columns) has no exact solve: only here
+            np.testing.assert_allclose(
+                m.joint_accelerations(q, dq, eps), m.joint_accelerations_reference(q, dq, eps),
+                atol=1e-10, rtol=0,
+            )  # fmt: skip
 
 
 def test_damping_bound_never_skips_a_needed_damping():
@@ -107,6 +160,28 @@ def test_last_singularity_is_exact(robots):
     m.joint_accelerations(q[0], dq[0], np.ones(3))
     ref = np.linalg.svd(m.end_link_reference(q[0], dq[0]).jac_body, compute_uv=False).min()
     np.testing.assert_allclose(m.last_singularity, ref, rtol=1e-9)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")
+def test_compiled_controller_is_used_and_python_backend_is_not():
+    """backend="auto" compiles update() for native programs; "python" keeps plain floats."""
+    prog = PlaneEulerTurn.about_axis([0.2, 0.5, 1.0], 2.0, 1.0)
+    lam0 = Q.normalize(np.array([1.0, 0.1, 0.2, 0.3]))
+    engines = {}
+    for b in ("auto", "numba", "python"):
+        c = OrientationController(prog, 3.0, 9.0, backend=b)
+        c.reset(0.0, lam0, np.zeros(3))
+        c.update(0.0, lam0, np.zeros(3), 1e-3)
+        engines[b] = c._fk.compiled
+    assert engines == {"auto": True, "numba": True, "python": False}
+    c = OrientationController(precessing_spin(), 3.0, 9.0)  # not native: plain floats
+    c.reset(0.0, lam0, np.zeros(3))
+    c.update(0.0, lam0, np.zeros(3), 1e-3)
+    assert not c._fk.compiled
+    with pytest.raises(ConfigError, match="backend"):
+        OrientationController(prog, 3.0, 9.0, backend="fortran")
+    with pytest.raises(ConfigError, match="backend"):
+        Manipulator.wrist(backend="fortran")
 
 
 @pytest.mark.parametrize("frame", ["body", "inertial"])

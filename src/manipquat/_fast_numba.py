@@ -1,15 +1,25 @@
-"""Compiled per-step kernel of :func:`manipquat.fastsim.simulate_fast` (optional, needs numba).
+"""Compiled kernels of the per-step work around Pinocchio (optional, needs numba).
 
-Everything of one sampled step except the Pinocchio calls: λ from the rotation
-matrix (sign-continuous), the controller update (law (3.2)/(3.3) or (3.12) and
-the RK4 prediction of |λ|, ω0, exactly as :class:`FastController`), the map
-ε → q̈ (adjugate, damped least squares or the redundant posture form, as
-``Manipulator._solve``), the joint limits, the exact double-integrator update,
-and the recording of the sample. Tests keep it equal to the Python path.
+Used when numba is installed (``backend="auto"``) by
+:meth:`Manipulator.end_link` / :meth:`Manipulator.joint_accelerations`
+(:func:`end_link`, :func:`joint_accelerations`), by
+:meth:`OrientationController.update` (:func:`controller_update`), and by the fused
+loops of :mod:`manipquat.fastsim` (:func:`control_step`, :func:`step`). Pinocchio
+runs one pass per step (``computeJointJacobiansTimeVariation``); the kernels read
+its Data through views: λ from the rotation matrix (sign-continuous), ω_X, J_X,
+J̇_X q̇; the controller update (law (3.2)/(3.3) or (3.12) and the RK4 prediction
+of |λ|, ω0, exactly as :class:`FastController`); the map ε → q̈ (adjugate,
+damped least squares or the redundant posture form, as ``Manipulator._solve``);
+for :func:`step` also the joint limits, the exact double-integrator update and the
+recording of the sample. Tests keep every kernel equal to the Python paths and to
+the numpy references.
 
 Packed arrays (one argument each, to keep the call cheap):
 
-* ``S`` state: [λ_ref (4), |λ|, ω0]
+* ``W`` (the manipulator's): [λ_ref (4), R_f (9), support mask (n)], see :func:`_kin`
+* ``buf`` kinematics: [λ (4), ω_X (3), J̇_X q̇ (3), R (9), J_X (3n)]
+* ``S`` loop state: [the controller's last λ⁺ (4), |λ|, ω0]; controller state: see
+  :func:`controller_update`
 * ``P`` parameters: [k, l, body, σ0, ρ_max, K_p, K_d, n, program (17), amax (n),
   vmax (n), lo (n), hi (n), posture (n)]; program = [λ_s (4), λ_s∘n (4), n_Z (3),
   n_ξ (3), t0, T, Θ] with the sign applied
@@ -93,9 +103,8 @@ def _sigma_min(a00, a01, a02, a11, a12, a22, det_a):  # type: ignore[no-untyped-
 
 
 @numba.njit(inline="always", **_JIT)
-def _measure(rot, wb, S, body):  # type: ignore[no-untyped-def]
-    """λ⁺ from R (Shepperd, sign-continuous with S[0:4], stored there) and ω in the law's frame."""
-    # --- λ from the rotation matrix (Shepperd), sign-continuous with S[0:4]
+def _lam_from_rot(rot, S):  # type: ignore[no-untyped-def]
+    """Unit λ of R (Shepperd), sign-continuous with S[0:4] (λ · S[0:4] >= 0), stored there."""
     m00, m01, m02 = rot[0, 0], rot[0, 1], rot[0, 2]
     m10, m11, m12 = rot[1, 0], rot[1, 1], rot[1, 2]
     m20, m21, m22 = rot[2, 0], rot[2, 1], rot[2, 2]
@@ -117,18 +126,31 @@ def _measure(rot, wb, S, body):  # type: ignore[no-untyped-def]
     if a0 * S[0] + a1 * S[1] + a2 * S[2] + a3 * S[3] < 0.0:
         a0, a1, a2, a3 = -a0, -a1, -a2, -a3
     S[0], S[1], S[2], S[3] = a0, a1, a2, a3
+    return a0, a1, a2, a3
+
+
+@numba.njit(inline="always", **_JIT)
+def _measured(buf, body, S):  # type: ignore[no-untyped-def]
+    """λ⁺ and ω in the law's frame from the packed kinematics ``buf`` of :func:`_kin`.
+
+    λ⁺ is made sign-continuous with the controller's last λ⁺ S[0:4] and stored there.
+    """
+    a0, a1, a2, a3 = buf[0], buf[1], buf[2], buf[3]
+    if a0 * S[0] + a1 * S[1] + a2 * S[2] + a3 * S[3] < 0.0:
+        a0, a1, a2, a3 = -a0, -a1, -a2, -a3
+    S[0], S[1], S[2], S[3] = a0, a1, a2, a3
     if body:
-        w0c, w1c, w2c = wb[0], wb[1], wb[2]
-    else:
-        w0c = m00 * wb[0] + m01 * wb[1] + m02 * wb[2]
-        w1c = m10 * wb[0] + m11 * wb[1] + m12 * wb[2]
-        w2c = m20 * wb[0] + m21 * wb[1] + m22 * wb[2]
+        w0c, w1c, w2c = buf[4], buf[5], buf[6]
+    else:  # ω_ξ = R ω_X
+        w0c = buf[10] * buf[4] + buf[11] * buf[5] + buf[12] * buf[6]
+        w1c = buf[13] * buf[4] + buf[14] * buf[5] + buf[15] * buf[6]
+        w2c = buf[16] * buf[4] + buf[17] * buf[5] + buf[18] * buf[6]
     return a0, a1, a2, a3, w0c, w1c, w2c
 
 
 @numba.njit(inline="always", **_JIT)
 def _control(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P):  # type: ignore[no-untyped-def]
-    """FastController.update: returns (code, ε); advances S[4:6] = (|λ|, ω0)."""
+    """FastController.update: returns (code, ε, ω0 rate at t); advances S[4:6] = (|λ|, ω0)."""
     k, l, body = P[0], P[1], P[2] > 0.5
     ten, w0 = S[4], S[5]
     L0, L1, L2, L3 = ps[0], ps[1], ps[2], ps[3]
@@ -163,7 +185,7 @@ def _control(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P):  # type: ignore[no-
     e1 = e1b - c1 - g * d1 + lt * s2
     e2 = e2b - c2 - g * d2 + lt * s3
     if not math.isfinite(e0 + e1 + e2 + r1):
-        return 1, 0.0, 0.0, 0.0
+        return 1, 0.0, 0.0, 0.0, 0.0
     cc = 0.5 * h
     pm = _prog(P, t + cc)
     pe = _prog(P, t + h)
@@ -230,16 +252,23 @@ def _control(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P):  # type: ignore[no-
     ten_n = ten + h6 * (kt1 + 2.0 * kt2 + 2.0 * kt3 + kt4)
     w0_n = w0 + h6 * (r1 + 2.0 * kw2 + 2.0 * kw3 + kw4)
     if not (math.isfinite(ten_n + w0_n) and ten_n > 0.0):
-        return 2, 0.0, 0.0, 0.0
+        return 2, 0.0, 0.0, 0.0, 0.0
     S[4], S[5] = ten_n, w0_n
-    return -1, e0, e1, e2
+    return -1, e0, e1, e2, r1
 
 
 @numba.njit(inline="always", **_JIT)
-def _solve(e0, e1, e2, rot, jb, ab, q, dq, P, ddq):  # type: ignore[no-untyped-def]
-    """Manipulator._solve: q̈ into ddq for ε (law frame); returns -1 or an error code."""
+def _solve(  # type: ignore[no-untyped-def]
+    e0, e1, e2, rot, jb, ab, q, dq, body, s0_, rho_max, kp, kd, posture, ddq
+):
+    """Manipulator._solve: q̈ into ddq for ε (body or inertial projections).
+
+    ``jb`` = J_X (3 x n), ``ab`` = J̇_X q̇, σ0 = ``s0_``, ρ_max, K_p, K_d and the
+    posture as in :class:`~manipquat.manipulator.Manipulator`. Returns -1
+    (σ_min >= σ0), -2 (σ_min < σ0: damped unless ρ_max = 0), 3 (det J = 0 with
+    damping off) or 5 (J Jᵀ + ρ² I singular).
+    """
     n = q.shape[0]
-    body = P[2] > 0.5
     m00, m01, m02 = rot[0, 0], rot[0, 1], rot[0, 2]
     m10, m11, m12 = rot[1, 0], rot[1, 1], rot[1, 2]
     m20, m21, m22 = rot[2, 0], rot[2, 1], rot[2, 2]
@@ -253,7 +282,6 @@ def _solve(e0, e1, e2, rot, jb, ab, q, dq, P, ddq):  # type: ignore[no-untyped-d
             m02 * e0 + m12 * e1 + m22 * e2,
         )
     b0, b1, b2 = e0 - ab[0], e1 - ab[1], e2 - ab[2]
-    s0_, rho_max = P[3], P[4]
     a00 = a01 = a02 = a11 = a12 = a22 = 0.0
     for j in range(n):
         a00 += jb[0, j] * jb[0, j]
@@ -279,12 +307,13 @@ def _solve(e0, e1, e2, rot, jb, ab, q, dq, P, ddq):  # type: ignore[no-untyped-d
         )
     tra = a00 + a11 + a22
     rho2 = 0.0
+    low = False  # σ_min < σ0 (the cheap test 4 det A >= σ0² tr(A)² proves σ_min >= σ0)
     if not (4.0 * det_a >= s0_ * s0_ * tra * tra):
         sig = _sigma_min(a00, a01, a02, a11, a12, a22, det_a)
         if sig < s0_:
+            low = True
             tt = 1.0 - (sig / s0_) ** 2
             rho2 = rho_max * rho_max * tt * tt
-    o = 8 + 17
     if n == 3 and rho2 == 0.0:
         if det_j == 0.0:
             return 3
@@ -292,14 +321,13 @@ def _solve(e0, e1, e2, rot, jb, ab, q, dq, P, ddq):  # type: ignore[no-untyped-d
         ddq[0] = (f00 * b0 + (j02 * j21 - j01 * j22) * b1 + (j01 * j12 - j02 * j11) * b2) * kd_
         ddq[1] = (f01 * b0 + (j00 * j22 - j02 * j20) * b1 + (j02 * j10 - j00 * j12) * b2) * kd_
         ddq[2] = (f02 * b0 + (j01 * j20 - j00 * j21) * b1 + (j00 * j11 - j01 * j10) * b2) * kd_
+        return -2 if low else -1
     else:
-        z = np.zeros(n)
+        # z = −K_p (q − q_posture) − K_d q̇ for n > 3 (recomputed below: no allocation)
         jz0 = jz1 = jz2 = 0.0
         if n > 3:
-            kp, kd = P[5], P[6]
             for j in range(n):
-                zi = -kp * (q[j] - P[o + 4 * n + j]) - kd * dq[j]
-                z[j] = zi
+                zi = -kp * (q[j] - posture[j]) - kd * dq[j]
                 jz0 += jb[0, j] * zi
                 jz1 += jb[1, j] * zi
                 jz2 += jb[2, j] * zi
@@ -313,26 +341,32 @@ def _solve(e0, e1, e2, rot, jb, ab, q, dq, P, ddq):  # type: ignore[no-untyped-d
         g22 = m00_ * m11_ - a01 * a01
         det = m00_ * g00 + a01 * g01 + a02 * g02
         if det == 0.0:
-            return 3
+            return 5
         kq = 1.0 / det
         y0 = (g00 * r0_ + g01 * r1_ + g02 * r2_) * kq
         y1 = (g01 * r0_ + g11 * r1_ + g12 * r2_) * kq
         y2 = (g02 * r0_ + g12 * r1_ + g22 * r2_) * kq
         for j in range(n):
-            ddq[j] = z[j] + jb[0, j] * y0 + jb[1, j] * y1 + jb[2, j] * y2
-    return -1
+            zi = -kp * (q[j] - posture[j]) - kd * dq[j] if n > 3 else 0.0
+            ddq[j] = zi + jb[0, j] * y0 + jb[1, j] * y1 + jb[2, j] * y2
+    return -2 if low else -1
 
 
 @numba.njit(**_JIT)
-def step(i, t, h, last, rot, j6, wb, ab, q, dq, S, P, R):  # type: ignore[no-untyped-def]
+def step(i, t, h, last, Ri, Jw, dJw, W, buf, q, dq, S, P, R):  # type: ignore[no-untyped-def]
     """One sampled step at sample i (state q, dq → next state, in place). Returns -1 or an error.
 
-    ``j6`` is Pinocchio's 6 x n LOCAL frame Jacobian (angular rows 3:6 are used).
+    ``Ri``, ``Jw``, ``dJw``, ``W``, ``buf``: as :func:`end_link`, after Pinocchio's
+    ``computeJointJacobiansTimeVariation`` at (q, q̇).
     """
-    jb = j6[3:, :]
     n = q.shape[0]
     body = P[2] > 0.5
-    a0, a1, a2, a3, w0c, w1c, w2c = _measure(rot, wb, S, body)
+    if _kin(Ri, Jw, dJw, q, dq, W, buf) >= 0:
+        return 4
+    rot = buf[10:19].reshape((3, 3))
+    jb = buf[19 : 19 + 3 * n].reshape((3, n))
+    ab = buf[7:10]
+    a0, a1, a2, a3, w0c, w1c, w2c = _measured(buf, body, S)
     ten, w0 = S[4], S[5]
     # --- record the sample (state at the tick, before the update)
     c = 0
@@ -358,15 +392,15 @@ def step(i, t, h, last, rot, j6, wb, ab, q, dq, S, P, R):  # type: ignore[no-unt
             R[i, c + 16 + j] = R[i - 1, c + 16 + j]
         return -1
     # --- the controller (FastController.update)
-    code, e0, e1, e2 = _control(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P)
+    code, e0, e1, e2, _ = _control(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P)
     if code >= 0:
         return code
     R[i, c + 11], R[i, c + 12], R[i, c + 13] = e0, e1, e2
     ddq = np.empty(n)
-    code = _solve(e0, e1, e2, rot, jb, ab, q, dq, P, ddq)
+    o = 8 + 17
+    code = _solve(e0, e1, e2, rot, jb, ab, q, dq, body, P[3], P[4], P[5], P[6], P[o + 4 * n :], ddq)
     if code >= 0:
         return code
-    o = 8 + 17
     # --- limits (ManipulatorPlant.apply_limits), then the exact update
     ratio = 0.0
     for j in range(n):
@@ -408,17 +442,156 @@ def step(i, t, h, last, rot, j6, wb, ab, q, dq, S, P, R):  # type: ignore[no-unt
 
 
 @numba.njit(**_JIT)
-def control_step(t, h, rot, j6, wb, ab, q, dq, S, P, out):  # type: ignore[no-untyped-def]
+def control_step(t, h, Ri, Jw, dJw, W, buf, q, dq, S, P, out):  # type: ignore[no-untyped-def]
     """The user-loop step: λ, ω from the kinematics, controller update, ε → q̈ (no limits).
 
-    ``j6`` is the 6 x n LOCAL Jacobian; ``out`` receives (ε (3), q̈ (n)); returns -1 or
-    an error code.
+    Kinematics arguments as :func:`step`; ``out`` receives (ε (3), q̈ (n)); returns -1
+    or an error code.
     """
-    jb = j6[3:, :]
-    a0, a1, a2, a3, w0c, w1c, w2c = _measure(rot, wb, S, P[2] > 0.5)
+    n = q.shape[0]
+    if _kin(Ri, Jw, dJw, q, dq, W, buf) >= 0:
+        return 4
+    rot = buf[10:19].reshape((3, 3))
+    jb = buf[19 : 19 + 3 * n].reshape((3, n))
+    ab = buf[7:10]
+    a0, a1, a2, a3, w0c, w1c, w2c = _measured(buf, P[2] > 0.5, S)
     ps = _prog(P, t)
-    code, e0, e1, e2 = _control(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P)
+    code, e0, e1, e2, _ = _control(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P)
     if code >= 0:
         return code
     out[0], out[1], out[2] = e0, e1, e2
-    return _solve(e0, e1, e2, rot, jb, ab, q, dq, P, out[3:])
+    po = 8 + 17 + 4 * n
+    code = _solve(
+        e0, e1, e2, rot, jb, ab, q, dq, P[2] > 0.5, P[3], P[4], P[5], P[6], P[po:], out[3:]
+    )
+    return -1 if code < 0 else code
+
+
+# ---------------------------------------------------------------------------
+# Kernels of the documented user loop (Manipulator.end_link / joint_accelerations)
+# ---------------------------------------------------------------------------
+
+
+@numba.njit(inline="always", **_JIT)
+def _kin(Ri, Jw, dJw, q, dq, W, out):  # type: ignore[no-untyped-def]
+    """End-link kinematics from Pinocchio's Data after ``computeJointJacobiansTimeVariation``.
+
+    ``Ri`` = ``data.oMi[parent].rotation``, ``Jw``/``dJw`` = ``data.J``/``data.dJ``
+    (WORLD, 6 x n). ``W`` = [λ_ref (4), R_f of the frame in its parent joint (9,
+    row-major), support mask (n)]. Writes ``out`` = [λ (4), ω_X (3), J̇_X q̇ (3),
+    R (9, row-major), J_X (3 x n, row-major)], with R = Ri R_f, J_ξ = rows 3:6 of
+    Jw on the supporting columns, J_X = Rᵀ J_ξ, ω_X = J_X q̇, J̇_X q̇ = Rᵀ (J̇_ξ q̇)
+    (the angular rows of the WORLD J̇: ε_ξ = J_ξ q̈ + J̇_ξ q̇, and
+    d/dt(Rᵀ) ω_ξ = −ω_X × ω_X = 0). λ is sign-continuous with λ_ref
+    (λ · λ_ref >= 0) and stored there. Returns -1, or 0 when q or q̇ has a
+    non-finite entry (then nothing is written).
+    """
+    n = q.shape[0]
+    for j in range(n):
+        if not (math.isfinite(q[j]) and math.isfinite(dq[j])):
+            return 0
+    for r in range(3):
+        for c in range(3):
+            out[10 + 3 * r + c] = Ri[r, 0] * W[4 + c] + Ri[r, 1] * W[7 + c] + Ri[r, 2] * W[10 + c]
+    rot = out[10:19].reshape((3, 3))
+    a0, a1, a2, a3 = _lam_from_rot(rot, W)
+    out[0], out[1], out[2], out[3] = a0, a1, a2, a3
+    w0 = w1 = w2 = 0.0
+    d0 = d1 = d2 = 0.0
+    for j in range(n):
+        if W[13 + j] > 0.5:
+            x0, x1, x2 = Jw[3, j], Jw[4, j], Jw[5, j]
+            v = dq[j]
+            w0 += x0 * v
+            w1 += x1 * v
+            w2 += x2 * v
+            d0 += dJw[3, j] * v
+            d1 += dJw[4, j] * v
+            d2 += dJw[5, j] * v
+        else:
+            x0 = x1 = x2 = 0.0
+        for r in range(3):
+            out[19 + r * n + j] = rot[0, r] * x0 + rot[1, r] * x1 + rot[2, r] * x2
+    for r in range(3):
+        out[4 + r] = rot[0, r] * w0 + rot[1, r] * w1 + rot[2, r] * w2
+        out[7 + r] = rot[0, r] * d0 + rot[1, r] * d1 + rot[2, r] * d2
+    return -1
+
+
+@numba.njit(**_JIT)
+def end_link(Ri, Jw, dJw, q, dq, W, out):  # type: ignore[no-untyped-def]
+    """:func:`_kin` (Manipulator.end_link's compiled part)."""
+    return _kin(Ri, Jw, dJw, q, dq, W, out)
+
+
+@numba.njit(**_JIT)
+def joint_accelerations(buf, eps, body, q, dq, M, ddq):  # type: ignore[no-untyped-def]
+    """q̈ into ``ddq`` for ε (``body``: ε_X, else ε_ξ) at the kinematics ``buf`` of :func:`end_link`.
+
+    M = (σ0, ρ_max, K_p, K_d, q_posture (n)). Returns -1 (σ_min >= σ0), -2 (σ_min < σ0: damped),
+    1 (ε not finite; nothing written), or the error codes of :func:`_solve`.
+    """
+    e0, e1, e2 = eps[0], eps[1], eps[2]
+    if not math.isfinite(e0 + e1 + e2):
+        return 1
+    n = q.shape[0]
+    rot = buf[10:19].reshape((3, 3))
+    jb = buf[19 : 19 + 3 * n].reshape((3, n))
+    return _solve(e0, e1, e2, rot, jb, buf[7:10], q, dq, body, M[0], M[1], M[2], M[3], M[4:], ddq)
+
+
+# ---------------------------------------------------------------------------
+# Kernel of OrientationController.update (measured mode, scalar gains)
+# ---------------------------------------------------------------------------
+
+#: slots of the controller state vector S of :func:`controller_update`
+S_LAM, S_TENSOR, S_OMEGA0, S_T_LAST, S_MIN_TENSOR = 0, 4, 5, 6, 7
+S_TENSOR_PRE, S_OMEGA0_PRE, S_OMEGA0_RATE, S_T, S_PROGRAM, S_EPS, S_LEN = 8, 9, 10, 11, 12, 28, 31
+
+
+@numba.njit(**_JIT)
+def controller_update(t, h, lam, om, S, P, out):  # type: ignore[no-untyped-def]
+    """One OrientationController.update (as FastController.update) on arrays.
+
+    S = [λ⁺ of the last update (4, the sign reference), |λ|, ω0, t of the last
+    update, min |λ| so far, |λ| and ω0 at t, ω0' at t, t + h, the signed program
+    at t (16), ε (3)]. P = [k, l, body, ω0 limit, |λ| limit, recovery, OMEGA_MAX,
+    DT_MAX, program (17)] (program as in the module docs). Writes ε to ``out``.
+    Returns -1; -2 when ω0 < −limit or |λ| < limit after the step (recovery is
+    due); 1 for an input the reference path must reject and 2 for a non-finite
+    command or state (S untouched in both cases).
+    """
+    a0, a1, a2, a3 = lam[0], lam[1], lam[2], lam[3]
+    w0c, w1c, w2c = om[0], om[1], om[2]
+    n2 = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3
+    tl = S[6]
+    if not (
+        math.isfinite(t + h + w0c + w1c + w2c)
+        and n2 > 1e-290
+        and n2 < 1e290
+        and h > 0.0
+        and h <= P[7]
+        and w0c * w0c + w1c * w1c + w2c * w2c <= P[6] * P[6]
+        and t >= tl - 1e-9 * max(1.0, abs(tl))
+    ):
+        return 1
+    nrm = math.sqrt(n2)
+    a0, a1, a2, a3 = a0 / nrm, a1 / nrm, a2 / nrm, a3 / nrm
+    if a0 * S[0] + a1 * S[1] + a2 * S[2] + a3 * S[3] < 0.0:
+        a0, a1, a2, a3 = -a0, -a1, -a2, -a3
+    ps = _prog(P, t)
+    ten, w0 = S[4], S[5]
+    code, e0, e1, e2, r1 = _control(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P)
+    if code >= 0:
+        return 2
+    S[0], S[1], S[2], S[3] = a0, a1, a2, a3
+    S[6] = t
+    S[7] = min(S[7], ten)
+    S[8], S[9], S[10], S[11] = ten, w0, r1, t + h
+    for i in range(16):
+        S[12 + i] = ps[i]
+    S[28], S[29], S[30] = e0, e1, e2
+    out[0], out[1], out[2] = e0, e1, e2
+    if P[5] > 0.5 and (S[5] < -P[3] or S[4] < P[4]):
+        return -2
+    return -1

@@ -26,6 +26,7 @@ rule ``"scal"`` takes scal(μ0) >= 0. The measured λ⁺ is kept sign-continuous
 
 from __future__ import annotations
 
+import importlib
 import logging
 import math
 from collections import deque
@@ -263,14 +264,16 @@ class OrientationController:
             ``on_bad_measurement="raise"``, no ``eps_limit``, float64 array inputs);
             it gives the same numbers as the readable reference path to 1e-12
             (tested). ``fast=False`` always runs the reference path.
+        backend: the fast path's engine: ``"auto"`` (default: compiled with numba
+            when it is installed, ``pip install manipquat[fast]``, and the program is
+            a PlaneEulerTurn or a ConstantOrientation; else plain floats),
+            ``"numba"`` (numba required) or ``"python"`` (plain floats).
 
     Example:
         >>> ctrl = OrientationController(program, k=4.0, l=8.0)
         >>> eps = ctrl.update(t, lam_measured, omega_body_measured, dt)
     """
 
-    _t_last: float
-    min_tensor: float
     _pending: str | None
     _hin: tuple[float, FloatArray, float, ProgramState] | None
 
@@ -291,8 +294,12 @@ class OrientationController:
         omega0_limit: float | None = None,
         tensor_min: float = 1e-3,
         fast: bool = True,
+        backend: Literal["auto", "numba", "python"] = "auto",
     ) -> None:
         v.program_and_frame(program, frame)
+        if backend not in ("auto", "numba", "python"):
+            raise ConfigError(f"backend: expected 'auto', 'numba' or 'python', got {backend!r}")
+        self.__dict__["_live"] = False  # see _pull
         if mode not in ("measured", "strapdown"):
             raise ConfigError(f"mode: expected 'measured' or 'strapdown', got {mode!r}")
         if state not in ("tensor", "quaternion"):
@@ -317,10 +324,19 @@ class OrientationController:
         self._law = _body_frame if frame == "body" else _inertial_frame
         # plain-float kernel of update() (see `fast`); rebuilt whenever _state is set
         self._fast_allowed = bool(fast)
+        self._compiled_kernel: Any = None
+        if fast and backend != "python":
+            try:
+                self._compiled_kernel = importlib.import_module("manipquat._fast_numba")
+            except ImportError:
+                if backend == "numba":
+                    raise ConfigError(
+                        "backend='numba' needs numba (pip install manipquat[fast])"
+                    ) from None
         self._fk: Any = None
         self._fk_dirty = False
-        self._fk_hin: tuple[Any, ...] | None = None
-        self._fk_last: tuple[Any, ...] | None = None
+        self._fk_hin = None
+        self._fk_last = None
         self._state = None
         self._lam_full: FloatArray | None = None  # (3.4) state
         self._last: LawOutput | None = None
@@ -373,6 +389,7 @@ class OrientationController:
 
     @_state.setter
     def _state(self, value: ControllerState | None) -> None:
+        self._pull()  # the compiled kernel's bookkeeping, before the kernel is dropped
         self.__dict__["_st"] = value
         self._fk_dirty = False
         self._fk = None  # states (or the sign) changed outside the kernel: rebuild on demand
@@ -394,10 +411,106 @@ class OrientationController:
         ):
             return None
         if self._fk is None:
-            from .fastsim import FastController  # lazy: fastsim imports this module
+            from .fastsim import CompiledController, FastController  # lazy: imports us
 
-            self._fk = FastController(self)
+            kernel = self._compiled_kernel
+            if kernel is not None and CompiledController.native(self.program):
+                self._fk = CompiledController(self, kernel)
+            else:
+                self._fk = FastController(self)
         return self._fk
+
+    # While the compiled kernel runs update() (``_live``), the time of the last
+    # update, min |λ| and the health/last inputs live in its state vector S; any
+    # access to them pulls them back into Python first (and ends the live mode).
+
+    def _pull(self) -> None:
+        d = self.__dict__
+        if d.get("_live"):
+            d["_live"] = False
+            S = d["_fk"].S.tolist()
+            ten = S[8]
+            d["_t_last_v"], d["_min_tensor_v"] = S[6], S[7]
+            d["_fk_hin_v"] = (S[6], tuple(S[0:4]), ten, tuple(S[12:28]))
+            d["_fk_last_v"] = (tuple(S[28:31]), S[10], 0.5 * S[9] * ten)
+
+    @property
+    def _t_last(self) -> float:
+        self._pull()
+        t: float = self.__dict__["_t_last_v"]
+        return t
+
+    @_t_last.setter
+    def _t_last(self, value: float) -> None:
+        self._pull()
+        self.__dict__["_t_last_v"] = value
+
+    @property
+    def min_tensor(self) -> float:
+        """The smallest |λ| at an update since reset (EQUATIONS.md §4.2)."""
+        self._pull()
+        m: float = self.__dict__["_min_tensor_v"]
+        return m
+
+    @min_tensor.setter
+    def min_tensor(self, value: float) -> None:
+        self._pull()
+        self.__dict__["_min_tensor_v"] = value
+
+    @property
+    def _fk_hin(self) -> tuple[Any, ...] | None:
+        self._pull()
+        h: tuple[Any, ...] | None = self.__dict__["_fk_hin_v"]
+        return h
+
+    @_fk_hin.setter
+    def _fk_hin(self, value: tuple[Any, ...] | None) -> None:
+        self._pull()
+        self.__dict__["_fk_hin_v"] = value
+
+    @property
+    def _fk_last(self) -> tuple[Any, ...] | None:
+        self._pull()
+        h: tuple[Any, ...] | None = self.__dict__["_fk_last_v"]
+        return h
+
+    @_fk_last.setter
+    def _fk_last(self, value: tuple[Any, ...] | None) -> None:
+        self._pull()
+        self.__dict__["_fk_last_v"] = value
+
+    def _update_compiled(self, fk: Any, t: Any, lam: Any, omega: Any, dt: Any) -> Any:
+        """update() in the compiled kernel; ``None`` when the reference path must handle it."""
+        if not (
+            type(lam) is np.ndarray
+            and type(omega) is np.ndarray
+            and lam.shape == (4,)
+            and omega.shape == (3,)
+            and lam.dtype is _F64
+            and omega.dtype is _F64
+            and isinstance(t, (float, int))
+            and isinstance(dt, (float, int))
+            and not isinstance(t, bool)
+            and not isinstance(dt, bool)
+        ):
+            return None
+        d = self.__dict__
+        S = fk.S
+        live = d["_live"]
+        if not live:  # hand the bookkeeping to the kernel
+            S[6], S[7] = d["_t_last_v"], d["_min_tensor_v"]
+        out = np.empty(3)
+        code = fk.kernel.controller_update(float(t), float(dt), lam, omega, S, fk.P, out)
+        if code >= 0:
+            return None  # the reference path raises, recovers or rejects (S untouched)
+        if not live:
+            d["_live"] = True
+            d["_hin"] = d["_last"] = None
+            self.last_saturated = self.last_rejected = self.last_recovered = False
+        d["_fk_dirty"] = True
+        if code == -2:
+            self._pending = f"runaway (ω0 = {S[5]:.4g}, |λ| = {S[4]:.4g})"
+        return out
 
     def _update_fast(self, fk: Any, t: Any, lam: Any, omega: Any, dt: Any) -> FloatArray | None:
         """update() on plain floats; ``None`` when the reference path must handle the call."""
@@ -417,7 +530,8 @@ class OrientationController:
         tf, dtf = float(t), float(dt)
         la, om = lam.tolist(), omega.tolist()
         n2 = la[0] * la[0] + la[1] * la[1] + la[2] * la[2] + la[3] * la[3]
-        tl = self._t_last
+        d = self.__dict__  # never live here: the bookkeeping is in Python
+        tl = d["_t_last_v"]
         if not (
             math.isfinite(tf + dtf + om[0] + om[1] + om[2])
             and 1e-290 < n2 < 1e290
@@ -436,11 +550,11 @@ class OrientationController:
         if self.recovery == "reset" and (w0_n < -self.omega0_limit or ten_n < self.tensor_min):
             self._pending = f"runaway (ω0 = {w0_n:.4g}, |λ| = {ten_n:.4g})"
         self.last_saturated = self.last_rejected = self.last_recovered = False
-        if ten_pre < self.min_tensor:
-            self.min_tensor = ten_pre
-        self._t_last = tf
-        self._fk_hin = (tf, fk.lam, ten_pre, fk.last_program)
-        self._fk_last = (e, fk.last_omega0_rate, 0.5 * fk.last_omega0 * ten_pre)
+        if ten_pre < d["_min_tensor_v"]:
+            d["_min_tensor_v"] = ten_pre
+        d["_t_last_v"] = tf
+        d["_fk_hin_v"] = (tf, fk.lam, ten_pre, fk.last_program)
+        d["_fk_last_v"] = (e, fk.last_omega0_rate, 0.5 * fk.last_omega0 * ten_pre)
         self._hin = None
         self._last = None
         return np.array(e)
@@ -595,7 +709,10 @@ class OrientationController:
         """
         fk = self._fast_kernel()
         if fk is not None:
-            eps_fast = self._update_fast(fk, t, lam, omega, dt)
+            if fk.compiled:
+                eps_fast = self._update_compiled(fk, t, lam, omega, dt)
+            else:
+                eps_fast = self._update_fast(fk, t, lam, omega, dt)
             if eps_fast is not None:
                 return eps_fast
         return self._update_reference(t, lam, omega, dt)

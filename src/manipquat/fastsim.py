@@ -36,12 +36,12 @@ import numpy as np
 
 from . import _validate as v
 from . import quaternion as quat
-from .controller import OrientationController
+from .controller import DT_MAX, OMEGA_MAX, OrientationController
 from .exceptions import ConfigError, ManipQuatError
 from .program import ConstantOrientation, PlaneEulerTurn
 from .simulate import RigidBody, SimResult
 
-__all__ = ["FastController", "FastLoop", "simulate_fast"]
+__all__ = ["CompiledController", "FastController", "FastLoop", "simulate_fast"]
 
 _F64 = np.dtype(np.float64)
 
@@ -118,6 +118,8 @@ class FastController:
     middle stages) and t + dt; the last is reused when the next update comes at
     exactly that time.
     """
+
+    compiled = False
 
     def __init__(self, controller: OrientationController) -> None:
         c = controller
@@ -308,6 +310,60 @@ class FastController:
         return e0, e1, e2
 
 
+class CompiledController:
+    """The compiled twin of a reset OrientationController (``_fast_numba.controller_update``).
+
+    Holds the kernel's state vector ``S`` and parameters ``P``; the attributes
+    ``t``, ``tensor``, ``omega0``, ``lam`` read ``S``, as those of
+    :class:`FastController`. Used by :meth:`OrientationController.update` when
+    numba is installed and the program is a PlaneEulerTurn or a
+    ConstantOrientation (``native``).
+    """
+
+    compiled = True
+
+    def __init__(self, controller: OrientationController, kernel: Any) -> None:
+        c = controller
+        st = c.state
+        self.controller = c
+        self.kernel = kernel
+        self.body = c.frame == "body"
+        self.k, self.l = float(c.k), float(c.l)
+        S = np.zeros(kernel.S_LEN)
+        S[0:4] = st.lam
+        S[4], S[5], S[11] = st.tensor, st.omega0, st.t
+        S[6], S[7] = -math.inf, 1.0  # t of the last update and min |λ|: pushed before use
+        self.S = S
+        head = [self.k, self.l, 1.0 if self.body else 0.0, c.omega0_limit, c.tensor_min,
+                1.0 if c.recovery == "reset" else 0.0, OMEGA_MAX, DT_MAX]  # fmt: skip
+        self.P = np.array(head + _program_params(c.program, st.sign))
+
+    @staticmethod
+    def native(program: Any) -> bool:
+        """Whether the kernel evaluates ``program`` itself."""
+        return type(program) in (PlaneEulerTurn, ConstantOrientation)
+
+    @property
+    def t(self) -> float:
+        """Time the states refer to (t + dt of the last update) [s]."""
+        return float(self.S[11])
+
+    @property
+    def tensor(self) -> float:
+        """|λ| now."""
+        return float(self.S[4])
+
+    @property
+    def omega0(self) -> float:
+        """ω0 now [1/s]."""
+        return float(self.S[5])
+
+    @property
+    def lam(self) -> tuple[float, ...]:
+        """The last measured λ⁺ (normalized, sign-continuous)."""
+        return tuple(self.S[0:4].tolist())
+
+
 class FastLoop:
     """The fused real-time control step of a manipulator: q, q̇ -> q̈.
 
@@ -351,6 +407,7 @@ class FastLoop:
         self._P = _params(manipulator, self.fc)
         self._S = np.array([*self.fc.lam, self.fc.tensor, self.fc.omega0])
         self._out = np.empty(3 + n)
+        self._buf = np.empty(manipulator._buf_len)
         self._shape = (n,)
 
     def step(self, t: float, q: Any, dq: Any, dt: float) -> Any:
@@ -368,9 +425,9 @@ class FastLoop:
             om = s.omega_body if self.fc.body else s.omega_inertial
             e = self.fc.update(t, s.lam.tolist(), om.tolist(), dt)
             return m.joint_accelerations(qa, dqa, np.array(e), frame=controller_frame(self.fc))
-        rot, jb, wb, ab = m._kinematics_raw(qa, dqa)
+        ri, jw, djw = m._pinocchio_pass(qa, dqa)
         code = self.kernel.control_step(
-            t, dt, rot, jb, wb, ab, qa, dqa, self._S, self._P, self._out
+            t, dt, ri, jw, djw, m._W, self._buf, qa, dqa, self._S, self._P, self._out
         )
         if code >= 0:
             raise ManipQuatError(f"FastLoop.step failed at t = {t} (code {int(code)})")
@@ -628,23 +685,27 @@ def simulate_fast(
     return _result(rec, controller, h, T, plant, "python")
 
 
+def _program_params(program: Any, sign: int) -> list[float]:
+    """The 17 program floats of the compiled kernels (see _fast_numba), sign applied."""
+    sg = float(sign)
+    if type(program) is PlaneEulerTurn:
+        st = program.start
+        sn = quat._mul1(program.start, quat._pure(program.axis))
+        pr = [*(sg * st), *(sg * sn), *program.axis, *program.axis_inertial, program.t0,
+              program.duration, program.angle]  # fmt: skip
+    else:  # ConstantOrientation: a turn by 0
+        lam = program.at(0.0).lam
+        pr = [*(sg * lam), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return [float(x) for x in pr]
+
+
 def _params(m: Any, fc: FastController) -> Any:
     """The packed parameter vector P of the compiled kernel (see _fast_numba)."""
     c = fc.controller
-    prog = c.program
-    sg = float(c.state.sign)
-    if type(prog) is PlaneEulerTurn:
-        st = prog.start
-        sn = quat._mul1(prog.start, quat._pure(prog.axis))
-        pr = [*(sg * st), *(sg * sn), *prog.axis, *prog.axis_inertial, prog.t0, prog.duration,
-              prog.angle]  # fmt: skip
-    else:  # ConstantOrientation: a turn by 0
-        lam = prog.at(0.0).lam
-        pr = [*(sg * lam), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
     head = [fc.k, fc.l, 1.0 if fc.body else 0.0, m.singularity_threshold, m.damping,
             m.posture_kp, m.posture_kd, float(m.nq)]  # fmt: skip
     return np.array(
-        head + [float(x) for x in pr]
+        head + _program_params(c.program, c.state.sign)
         + [*m.accel_limit, *m.velocity_limit, *m.lower, *m.upper, *m.posture]
     )  # fmt: skip
 
@@ -666,11 +727,13 @@ def _run_numba(
     """The manipulator loop with the compiled per-step kernel (Pinocchio stays in Python)."""
     n = m.nq
     P = _params(m, fc)
-    S = np.array([*m._lam_ref, fc.tensor, fc.omega0])
+    S = np.array([*fc.lam, fc.tensor, fc.omega0])
     N = n_steps + 1
     R = np.empty((N, 6 * n + 19))
     qv, dv = qa.copy(), dqa.copy()
-    raw = m._kinematics_raw
+    raw = m._pinocchio_pass
+    W = m._W
+    buf = np.empty(m._buf_len)
     step = kernel.step
     report_every = max(1, n_steps // 100)
     errors = {
@@ -678,11 +741,12 @@ def _run_numba(
         2: "controller state became non-finite or |λ| <= 0",
         3: "joint_accelerations: singular J with damping off",
         4: "simulation state became non-finite",
+        5: "joint_accelerations: J Jᵀ + ρ² I is singular (damping 0)",
     }
     for i in range(N):
         t = t0f + i * h
-        rot, jb, wb, ab = raw(qv, dv)
-        code = step(i, t, h, i == n_steps, rot, jb, wb, ab, qv, dv, S, P, R)
+        ri, jw, djw = raw(qv, dv)
+        code = step(i, t, h, i == n_steps, ri, jw, djw, W, buf, qv, dv, S, P, R)
         if code >= 0:
             raise ManipQuatError(f"{errors[int(code)]} at t = {t:.6g} s")
         if progress is not None and i % report_every == 0:

@@ -45,6 +45,7 @@ and prismatic joints are used as is; a continuous joint (Pinocchio nq = 2,
 
 from __future__ import annotations
 
+import importlib
 import importlib.metadata
 import importlib.resources
 import logging
@@ -62,6 +63,7 @@ from . import _validate as v
 from . import quaternion as quat
 from ._validate import FloatArray
 from .exceptions import (
+    ConfigError,
     FrameNotFoundError,
     InvalidGainError,
     InvalidJointStateError,
@@ -111,6 +113,7 @@ _PRISMATIC = frozenset(
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
 _F64 = np.dtype(np.float64)
+_new = object.__new__
 
 
 # ---------------------------------------------------------------------------
@@ -208,7 +211,7 @@ class EndLinkState:
         d = self.__dict__
         sym = d.get("_sym")
         if sym is None:
-            sym = d["_sym"] = _sym_of(d["jac_body"])
+            sym = d["_sym"] = _sym_of(self.jac_body)
         return sym
 
     def __getattr__(self, name: str) -> Any:
@@ -216,14 +219,22 @@ class EndLinkState:
         d = self.__dict__
         if "_lazy" not in d:
             raise AttributeError(name)
-        if name == "singularity":
-            val: Any = _sigma_min_sym(*self._symmetric())
+        buf = d.get("_buf")  # the packed kinematics of the compiled kernel
+        if buf is not None and name in ("rotation", "drift_body", "jac_body"):
+            if name == "rotation":
+                val: Any = buf[10:19].reshape(3, 3)
+            elif name == "drift_body":
+                val = buf[7:10]
+            else:
+                val = buf[19:].reshape(3, -1)
+        elif name == "singularity":
+            val = _sigma_min_sym(*self._symmetric())
         elif name == "omega_inertial":
-            val = d["rotation"] @ d["omega_body"]
+            val = self.rotation @ d["omega_body"]
         elif name == "jac_inertial":
-            val = d["rotation"] @ d["jac_body"]
+            val = self.rotation @ self.jac_body
         elif name == "drift_inertial":
-            val = d["rotation"] @ d["drift_body"]
+            val = self.rotation @ self.drift_body
         else:
             raise AttributeError(name)
         d[name] = val
@@ -338,6 +349,16 @@ def _sym_of(jb: FloatArray) -> tuple[float, float, float, float, float, float, f
         + a02 * (a01 * a12 - a11 * a02)
     )
     return a00, a01, a02, a11, a12, a22, det_a
+
+
+def _kernels(required: bool) -> Any:
+    """The compiled kernels (:mod:`manipquat._fast_numba`), or None without numba."""
+    try:
+        return importlib.import_module("manipquat._fast_numba")
+    except ImportError:
+        if required:
+            raise ConfigError("backend='numba' needs numba (pip install manipquat[fast])") from None
+        return None
 
 
 # ---------------------------------------------------------------------------
@@ -591,6 +612,10 @@ class Manipulator:
         urdf_path: the URDF the model came from (needed for geometry).
         package_dirs: directories to resolve ``package://`` mesh URIs.
         name: a display name.
+        backend: ``"auto"`` (default: compiled with numba when it is installed,
+            ``pip install manipquat[fast]``), ``"numba"`` (required) or
+            ``"python"`` (plain floats). Both give the same numbers (tests
+            compare them with the numpy reference to 1e-12).
 
     Raises:
         RobotModelError: unsupported joint type, fewer than 3 controlled joints.
@@ -598,6 +623,7 @@ class Manipulator:
         FrameNotFoundError: ``frame`` is not in the model (message lists frames).
         InvalidJointStateError: bad ``reference_q`` or ``posture``.
         InvalidValueError, InvalidGainError: bad limits, damping or gains.
+        ConfigError: unknown ``backend``, or ``"numba"`` without numba.
     """
 
     def __init__(
@@ -617,6 +643,7 @@ class Manipulator:
         urdf_path: str | Path | None = None,
         package_dirs: Sequence[str | Path] | str | Path | None = None,
         name: str | None = None,
+        backend: Literal["auto", "numba", "python"] = "auto",
     ) -> None:
         if not isinstance(model, pin.Model):
             raise RobotModelError(f"model: expected a pinocchio.Model, got {type(model).__name__}")
@@ -685,6 +712,8 @@ class Manipulator:
         self._accel = self._accel_limits(accel_limit)
 
         # --- solver settings ------------------------------------------------
+        # (σ0, ρ_max, K_p, K_d, q_posture (n)) for the compiled kernel
+        self._M = np.zeros(4 + self._n)
         self.damping = damping
         self.singularity_threshold = singularity_threshold
         self.posture_kp = posture_kp
@@ -693,13 +722,22 @@ class Manipulator:
             self.reference_q if posture is None else self._joint_vector(posture, "posture").copy()
         )
         self._posture_list: list[float] = self._posture.tolist()
+        self._M[4:] = self._posture
 
         # --- per-step state ---------------------------------------------------
         #: whether the last joint_accelerations (or _reference) solve used damped least
         #: squares (ρ > 0): then J q̈ ≠ ε − J̇ q̇ and the error dynamics are not the designed ones
         self.last_damped = False
         self._zero_v = np.zeros(self._n)
-        self._lam_ref: tuple[float, float, float, float] | None = None
+        # W = [sign reference of λ (4): the previous λ, or (1, 0, 0, 0) for the canonical
+        # w >= 0; R_f of the frame in its parent joint (9, row-major); support mask (n)]
+        fr = self.model.frames[self.frame_id]
+        support = np.zeros(self._n)
+        for jid in list(self.model.supports[int(fr.parentJoint)])[1:]:
+            support[self.model.joints[jid].idx_v] = 1.0
+        self._W = np.concatenate(([1.0, 0.0, 0.0, 0.0], fr.placement.rotation.ravel(), support))
+        self._buf_len = 19 + 3 * self._n  # λ, ω_X, J̇_X q̇, R, J_X (see _fast_numba.end_link)
+        self._views: tuple[Any, FloatArray, FloatArray, FloatArray] | None = None
         self._key_q: bytes | None = None
         self._key_dq: bytes | None = None
         self._state: EndLinkState | None = None
@@ -707,6 +745,14 @@ class Manipulator:
         self._warn_armed = True
         self._visual_model: Any = None
         self._collision_model: Any = None
+        if backend not in ("auto", "numba", "python"):
+            raise ConfigError(f"backend: expected 'auto', 'numba' or 'python', got {backend!r}")
+        self._kernel: Any = None if backend == "python" else _kernels(backend == "numba")
+        #: ``"numba"`` (the per-step work around Pinocchio is compiled) or ``"python"``
+        self.backend = "numba" if self._kernel is not None else "python"
+        if self._kernel is not None:
+            self._k_end_link = self._kernel.end_link
+            self._k_joint_accelerations = self._kernel.joint_accelerations
         logger.debug(
             "Manipulator %s: frame %s, controlled %s, locked %s",
             self.name,
@@ -956,6 +1002,7 @@ class Manipulator:
     def posture(self, value: Any) -> None:
         self._posture = self._joint_vector(value, "posture").copy()
         self._posture_list = self._posture.tolist()
+        self._M[4:] = self._posture
 
     @property
     def posture_kp(self) -> float:
@@ -965,6 +1012,7 @@ class Manipulator:
     @posture_kp.setter
     def posture_kp(self, value: float) -> None:
         self._kp = _nonneg(value, "posture_kp", InvalidGainError)
+        self._M[2] = self._kp
 
     @property
     def posture_kd(self) -> float:
@@ -974,6 +1022,7 @@ class Manipulator:
     @posture_kd.setter
     def posture_kd(self, value: float) -> None:
         self._kd = _nonneg(value, "posture_kd", InvalidGainError)
+        self._M[3] = self._kd
 
     @property
     def damping(self) -> float:
@@ -983,6 +1032,7 @@ class Manipulator:
     @damping.setter
     def damping(self, value: float) -> None:
         self._rho_max = _nonneg(value, "damping", InvalidValueError)
+        self._M[1] = self._rho_max
 
     @property
     def singularity_threshold(self) -> float:
@@ -992,6 +1042,7 @@ class Manipulator:
     @singularity_threshold.setter
     def singularity_threshold(self, value: float) -> None:
         self._sigma0 = _nonneg(value, "singularity_threshold", InvalidValueError)
+        self._M[0] = self._sigma0
 
     @property
     def last_singularity(self) -> float:
@@ -1128,11 +1179,7 @@ class Manipulator:
         Args:
             lam_ref: a non-zero quaternion (w, x, y, z), or None.
         """
-        if lam_ref is None:
-            self._lam_ref = None
-        else:
-            a = v.quat_exact(lam_ref, "lam_ref")
-            self._lam_ref = (float(a[0]), float(a[1]), float(a[2]), float(a[3]))
+        self._lam_ref = None if lam_ref is None else v.quat_exact(lam_ref, "lam_ref")
         self._key_q = self._key_dq = None
         self._state = None
 
@@ -1152,7 +1199,30 @@ class Manipulator:
         Raises:
             InvalidJointStateError: wrong length or non-finite values.
         """
+        if (
+            type(q) is np.ndarray
+            and type(dq) is np.ndarray
+            and q.dtype is _F64
+            and dq.dtype is _F64
+            and q.shape == self._shape
+            and dq.shape == self._shape
+        ):  # the common case of _state_for, inlined (hot path)
+            kq, kdq = q.tobytes(), dq.tobytes()
+            state = self._state
+            if kq == self._key_q and kdq == self._key_dq and state is not None:
+                return state
+            return self._compute(q, dq, kq, kdq)
         return self._state_for(q, dq)[0]
+
+    @property
+    def _lam_ref(self) -> tuple[float, float, float, float]:
+        """The sign reference of the next λ (the previous λ, or (1, 0, 0, 0))."""
+        a, b, c, d = self._W[:4].tolist()
+        return a, b, c, d
+
+    @_lam_ref.setter
+    def _lam_ref(self, value: Any) -> None:
+        self._W[:4] = (1.0, 0.0, 0.0, 0.0) if value is None else value
 
     def _state_for(self, q: Any, dq: Any) -> tuple[EndLinkState, FloatArray, FloatArray]:
         """(state, q, q̇) with q, q̇ validated; Pinocchio runs only on new values."""
@@ -1166,60 +1236,101 @@ class Manipulator:
         else:
             dqa = self._joint_vector_convert(dq, "dq")
         kq, kdq = qa.tobytes(), dqa.tobytes()
-        state = self._state
-        if kq == self._key_q and kdq == self._key_dq and state is not None:
-            return state, qa, dqa  # same values as a validated, computed state
-        # One finiteness test for both vectors (a sum of finite values is finite
-        # unless it overflows; then the exact per-vector checks decide).
-        if not math.isfinite(sum(qa.tolist()) + sum(dqa.tolist())):
-            _check_finite(qa, "q")
-            _check_finite(dqa, "dq")
+        if kq == self._key_q and kdq == self._key_dq:
+            state = self._state
+            if state is not None:
+                return state, qa, dqa  # same values as a validated, computed state
         return self._compute(qa, dqa, kq, kdq), qa, dqa
 
     def _compute(self, qa: FloatArray, dqa: FloatArray, kq: bytes, kdq: bytes) -> EndLinkState:
-        """Lean pass: 6 Pinocchio calls, λ in plain floats; inertial parts and σ lazy."""
-        m, d, fid = self.model, self.data, self.frame_id
-        pin.forwardKinematics(m, d, self._coords.to_pin_fast(qa), dqa, self._zero_v)
-        rot = pin.updateFramePlacement(m, d, fid).rotation
-        pin.computeJointJacobians(m, d)
-        jb = pin.getFrameJacobian(m, d, fid, _LOCAL)[3:]
-        wb = pin.getFrameVelocity(m, d, fid, _LOCAL).angular
-        # Spatial and classical accelerations have the same angular part (J̇ q̇).
-        ab = pin.getFrameAcceleration(m, d, fid, _LOCAL).angular
+        """Lean pass; the inertial parts and σ_min are lazy (see :class:`EndLinkState`).
 
-        # λ from the rotation matrix, sign continuous with the reference.
-        w, x, y, z = quat._wxyz_from_rows(*rot.tolist())
-        ref = self._lam_ref
-        if ref is None:
-            if w < 0.0:
+        Compiled (numba): one Pinocchio pass, ``computeJointJacobiansTimeVariation``
+        (joint placements, velocities, WORLD J and J̇), and one compiled call that
+        reads them through views of the Data (``_fast_numba.end_link``). Plain
+        Python: six Pinocchio calls (FK with a = 0, the frame placement, J, the
+        frame velocity and acceleration in LOCAL), λ in plain floats.
+        """
+        kernel = self._kernel
+        coords = self._coords
+        m, d = self.model, self.data
+        # One finiteness test for both vectors (a sum of finite values is finite unless
+        # it overflows; then the exact per-vector checks decide); the compiled kernel
+        # tests after the Pinocchio pass, which takes non-finite revolute angles.
+        if (not coords.identity or kernel is None) and not math.isfinite(
+            sum(qa.tolist()) + sum(dqa.tolist())
+        ):
+            _check_finite(qa, "q")
+            _check_finite(dqa, "dq")
+        qp = qa if coords.identity else coords.to_pin_fast(qa)
+        if kernel is not None:
+            pin.computeJointJacobiansTimeVariation(m, d, qp, dqa)
+            views = self._views
+            if views is None or views[0] is not d:
+                views = self._data_views()
+            buf = np.empty(self._buf_len)
+            if self._k_end_link(views[1], views[2], views[3], qa, dqa, self._W, buf) >= 0:
+                _check_finite(qa, "q")  # only reached with a non-finite entry
+                _check_finite(dqa, "dq")
+            # A lazy state on the packed kinematics (hot path: no checks, no copies):
+            # lam and omega_body are views of buf now, the other fields on access.
+            state = _new(EndLinkState)
+            sd = state.__dict__
+            sd["lam"], sd["omega_body"], sd["_buf"], sd["_lazy"] = buf[:4], buf[4:7], buf, True
+        else:
+            fid = self.frame_id
+            # (the six calls of the plain path are faster here than one pass + numpy)
+            pin.forwardKinematics(m, d, qp, dqa, self._zero_v)
+            rot = pin.updateFramePlacement(m, d, fid).rotation
+            pin.computeJointJacobians(m, d)
+            jb = pin.getFrameJacobian(m, d, fid, _LOCAL)[3:]
+            wb = pin.getFrameVelocity(m, d, fid, _LOCAL).angular
+            # Spatial and classical accelerations have the same angular part (J̇ q̇).
+            ab = pin.getFrameAcceleration(m, d, fid, _LOCAL).angular
+            # λ from the rotation matrix, sign continuous with the reference.
+            w, x, y, z = quat._wxyz_from_rows(*rot.tolist())
+            r0, r1, r2, r3 = self._W[:4].tolist()
+            if w * r0 + x * r1 + y * r2 + z * r3 < 0.0:
                 w, x, y, z = -w, -x, -y, -z
-        elif w * ref[0] + x * ref[1] + y * ref[2] + z * ref[3] < 0.0:
-            w, x, y, z = -w, -x, -y, -z
-        self._lam_ref = (w, x, y, z)
-        state = EndLinkState._lazy(np.array((w, x, y, z)), rot, wb, jb, ab)
+            self._W[:4] = lam = np.array((w, x, y, z))
+            state = EndLinkState._lazy(lam, rot, wb, jb, ab)
         self._key_q, self._key_dq, self._state = kq, kdq, state
         return state
 
-    def _kinematics_raw(self, qa: FloatArray, dqa: FloatArray) -> tuple[Any, Any, Any, Any]:
-        """(R, 6 x n LOCAL J, ω_X, J̇_X q̇) of the lean pass, unchecked, no state (fastsim).
+    def _data_views(self) -> tuple[Any, FloatArray, FloatArray, FloatArray]:
+        """(data, R_i, J, J̇): numpy views of ``self.data`` that Pinocchio updates in place.
 
-        The angular Jacobian J_X is rows 3:6 of the returned J.
-
-        The same six Pinocchio calls as :meth:`end_link`; ``qa``/``dqa`` must be
-        finite float64 vectors of length n. Does not touch the cached state.
+        R_i is the rotation of the frame's parent joint (``data.oMi``), J and J̇
+        the WORLD joint Jacobians (``data.J``, ``data.dJ``). The views do not
+        own their memory: they are kept with the Data they view, and rebuilt
+        when :attr:`data` is replaced.
         """
-        m, d, fid = self.model, self.data, self.frame_id
-        pin.forwardKinematics(
-            m, d, qa if self._coords.identity else self._coords.to_pin_fast(qa), dqa, self._zero_v
+        d = self.data
+        jid = int(self.model.frames[self.frame_id].parentJoint)
+        views = (d, d.oMi[jid].rotation, d.J, d.dJ)
+        for a, shape in zip(views[1:], ((3, 3), (6, self._n), (6, self._n)), strict=True):
+            if a.shape != shape or a.flags.owndata:
+                raise RobotModelError(
+                    "this Pinocchio build returns copies of Data members; use backend='python'"
+                )
+        self._views = views
+        return views
+
+    def _pinocchio_pass(self, qa: FloatArray, dqa: FloatArray) -> tuple[Any, Any, Any]:
+        """Run the one Pinocchio pass; return the Data views (R_i, J, J̇) (compiled loops).
+
+        ``qa``/``dqa`` must be finite float64 vectors of length n. Does not touch
+        the cached state; the kernels take :attr:`_W` for the rest.
+        """
+        coords = self._coords
+        d = self.data
+        pin.computeJointJacobiansTimeVariation(
+            self.model, d, qa if coords.identity else coords.to_pin_fast(qa), dqa
         )
-        rot = pin.updateFramePlacement(m, d, fid).rotation
-        pin.computeJointJacobians(m, d)
-        return (
-            rot,
-            pin.getFrameJacobian(m, d, fid, _LOCAL),
-            pin.getFrameVelocity(m, d, fid, _LOCAL).angular,
-            pin.getFrameAcceleration(m, d, fid, _LOCAL).angular,
-        )
+        views = self._views
+        if views is None or views[0] is not d:
+            views = self._data_views()
+        return views[1], views[2], views[3]
 
     def _damping2(self, sigma: float) -> float:
         """ρ² = ρ_max² (1 − (σ/σ0)²)² for σ < σ0, else 0 (C¹ at σ0)."""
@@ -1244,17 +1355,37 @@ class Manipulator:
         sigma = s.singularity
         if sigma < s0:
             if self._warn_armed:
-                self._warn_armed = False
-                warnings.warn(
-                    f"{self.name}: angular Jacobian near singular at frame {self.frame!r}: "
-                    f"σ_min = {sigma:.3g} < singularity_threshold = {s0:g}; "
-                    "joint_accelerations uses damped least squares",
-                    SingularityWarning,
-                    stacklevel=3,
-                )
+                self._warn_singular(sigma, stacklevel=4)
             return self._damping2(sigma)
         self._warn_armed = True
         return 0.0
+
+    def _warn_singular(self, sigma: float, stacklevel: int) -> None:
+        """Issue the SingularityWarning (once until σ_min rises above σ0 again)."""
+        self._warn_armed = False
+        warnings.warn(
+            f"{self.name}: angular Jacobian near singular at frame {self.frame!r}: "
+            f"σ_min = {sigma:.3g} < singularity_threshold = {self._sigma0:g}; "
+            "joint_accelerations uses damped least squares",
+            SingularityWarning,
+            stacklevel=stacklevel + 1,
+        )
+
+    def _singular_error(self, det_j_zero: bool) -> None:
+        """Raise SingularConfigurationError (the solve has no solution without damping)."""
+        if det_j_zero:
+            raise SingularConfigurationError(
+                "joint_accelerations: det J = 0 with damping off "
+                f"(singularity_threshold = {self._sigma0:g}); use a threshold > 0",
+                measure=0.0,
+                threshold=self._sigma0,
+            )
+        raise SingularConfigurationError(
+            "joint_accelerations: J Jᵀ + ρ² I is singular (σ_min = 0 with damping 0); "
+            "use damping > 0",
+            measure=0.0,
+            threshold=0.0,
+        )
 
     def joint_accelerations(
         self,
@@ -1290,6 +1421,34 @@ class Manipulator:
             ShapeError, InvalidValueError: bad ε or ``frame``.
         """
         s, qa, dqa = self._state_for(q, dq)
+        kernel = self._kernel
+        if kernel is not None:
+            if type(eps) is np.ndarray and eps.dtype is _F64 and eps.shape == (3,):
+                ea = eps
+            else:
+                ea = v.vec3_exact(eps, "eps")
+            if frame == "body":
+                body = True
+            elif frame == "inertial":
+                body = False
+            else:
+                raise InvalidValueError(f"frame: expected 'body' or 'inertial', got {frame!r}")
+            out = np.empty(self._n)
+            code = self._k_joint_accelerations(s.__dict__["_buf"], ea, body, qa, dqa, self._M, out)
+            self._last_state = s
+            if code == -1:  # σ_min >= σ0: exact solution
+                self.last_damped = False
+                self._warn_armed = True
+                return out
+            if code == -2:  # σ_min < σ0: damped least squares (ρ > 0 unless ρ_max = 0)
+                self.last_damped = self._rho_max > 0.0
+                if self._warn_armed:
+                    self._warn_singular(s.singularity, stacklevel=2)
+                return out
+            if code == 1:
+                v.vec3_exact(ea, "eps")  # raises: ε has a non-finite entry
+            self.last_damped = False
+            self._singular_error(code == 3)
         if type(eps) is np.ndarray and eps.dtype is _F64 and eps.shape == (3,):
             e0, e1, e2 = eps.tolist()
             if not math.isfinite(e0 + e1 + e2):
@@ -1331,12 +1490,7 @@ class Manipulator:
             if rho2 == 0.0:
                 # q̈ = J⁻¹ b = adj(J) b / det J  (for the wrist: (3.10) / (3.11))
                 if det_j == 0.0:
-                    raise SingularConfigurationError(
-                        "joint_accelerations: det J = 0 with damping off "
-                        f"(singularity_threshold = {self._sigma0:g}); use a threshold > 0",
-                        measure=0.0,
-                        threshold=self._sigma0,
-                    )
+                    self._singular_error(True)
                 k = 1.0 / det_j
                 return [
                     (c00 * b0 + (j02 * j21 - j01 * j22) * b1 + (j01 * j12 - j02 * j11) * b2) * k,
