@@ -71,19 +71,31 @@ def machine() -> dict[str, Any]:
     }
 
 
-def interleaved(fns: dict[str, Callable[[], Any]], n: int, warm: int = 200) -> dict[str, Any]:
-    """Time each callable n times, round-robin; returns median/p99 [µs] per name."""
+def interleaved(
+    fns: dict[str, Callable[[], Any]], n: int, warm: int = 200, block: int = 1
+) -> dict[str, Any]:
+    """Time each callable n times, round-robin; returns median/p99 [µs] per name.
+
+    ``block = 1``: every sample is one call, and the other callables run between
+    two calls of the same one (caches and branch predictors are cold: a
+    pessimistic per-call figure). ``block > 1``: every sample is the mean of
+    ``block`` consecutive calls (a loop in steady state, as a 1 kHz controller
+    runs it); the callables still alternate block by block, so load drifts
+    affect all alike.
+    """
     for f in fns.values():
         for _ in range(warm):
             f()
-    samples: dict[str, list[int]] = {k: [] for k in fns}
+    samples: dict[str, list[float]] = {k: [] for k in fns}
     items = list(fns.items())
     clock = time.perf_counter_ns
-    for _ in range(n):
+    reps = range(block)
+    for _ in range(max(1, n // block)):
         for name, f in items:
             t0 = clock()
-            f()
-            samples[name].append(clock() - t0)
+            for _ in reps:
+                f()
+            samples[name].append((clock() - t0) / block)
     out = {}
     for name, s in samples.items():
         a = np.sort(np.array(s, dtype=float)) / 1000.0
@@ -191,13 +203,16 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
         q, dq = nxt()
         pin.computeJointJacobiansTimeVariation(md, d1, q, dq)
 
-    tt = {"t": 0.0}
-    ctrl3 = OrientationController(prog, 4.0, 8.0)
-    ctrl3.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
+    def ctrl_update(**kw: Any) -> Callable[[], Any]:
+        c = OrientationController(prog, 4.0, 8.0, **kw)
+        c.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
+        tt = {"t": 0.0}
 
-    def ctrl_update() -> None:
-        tt["t"] += dt
-        ctrl3.update(tt["t"], lam0, dq0[:3], dt)
+        def call() -> None:
+            tt["t"] += dt
+            c.update(tt["t"], lam0, dq0[:3], dt)
+
+        return call
 
     fns: dict[str, Callable[[], Any]] = {
         "bare_pinocchio": bare_pinocchio,
@@ -217,46 +232,17 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
         except ImportError:
             pass
     res = interleaved(fns, n)
-    # ctrl.update alone, and its parts (not interleaved: it dominates and is the subject)
-    res.update(interleaved({"ctrl.update": ctrl_update}, max(n // 4, 500)))
-    res.update(controller_breakdown(prog, lam0, max(n // 4, 500)))
-    return res
-
-
-def controller_breakdown(prog: Any, lam0: Any, n: int) -> dict[str, Any]:
-    """What OrientationController.update spends its time on (parts timed separately)."""
-    from manipquat import OrientationController
-    from manipquat import _validate as v
-    from manipquat.laws import _body_frame
-
-    c = OrientationController(prog, 4.0, 8.0)
-    om = np.array([0.1, 0.2, 0.3])
-    c.reset(0.0, lam0, om)
-    ps = c.program_state(0.5)
-    st = c.state
-    y0 = np.concatenate((lam0, om, [1.0, 0.0]))
-    out = _body_frame(ps, lam0, om, 1.0, 0.0, 4.0, 8.0)
-
-    def validation() -> None:
-        v.time(0.5, "t")
-        v.positive_time(1e-3, "dt")
-        v.vec3_exact(om, "omega")
-        a = v.quat_exact(lam0, "lam")
-        a / np.sqrt(float(a @ a))
-
-    parts = {
-        "ctrl part: input validation": validation,
-        "ctrl part: program.at (x4 per update)": lambda: c.program_state(0.5),
-        "ctrl part: law _body_frame (x4 per update)": lambda: _body_frame(
-            ps, lam0, om, 1.0, 0.0, 4.0, 8.0
-        ),
-        "ctrl part: _rhs stage (x3 per update)": lambda: c._rhs(0.5, y0, out.eps),
-        "ctrl part: ControllerState + checks": lambda: (
-            np.isfinite(y0).all(),
-            type(st)(t=0.5, tensor=1.0, omega0=0.0, sign=1, lam=lam0),
-        ),
+    # the step callables again as loops in steady state (blocks of 50 consecutive calls)
+    steady = {k: f for k, f in fns.items() if k.startswith(("bare", "documented", "FastLoop"))}
+    res.update({f"{k} [steady]": val for k, val in interleaved(steady, 20 * n, block=50).items()})
+    # OrientationController.update alone, its three paths side by side
+    ctrls = {
+        "ctrl.update": ctrl_update(),
+        "ctrl.update (python)": ctrl_update(backend="python"),
+        "ctrl.update (reference, fast=False)": ctrl_update(fast=False),
     }
-    return interleaved(parts, n)
+    res.update(interleaved(ctrls, max(n // 4, 500)))
+    return res
 
 
 # ---------------------------------------------------------------------------
@@ -371,7 +357,7 @@ def batch_benchmark(n_bodies: int, steps: int) -> dict[str, Any]:
 
 def _fmt_table(results: dict[str, Any]) -> str:
     lines = []
-    w = 46
+    w = 54
     for robot in ("wrist", "ur5"):
         r = results["step"][robot]
         lines.append(f"\n== one control step, {robot} (µs)")
@@ -398,7 +384,7 @@ def _fmt_table(results: dict[str, Any]) -> str:
     )
     lines.append("\n== targets")
     for k, (val, tgt, ok) in results["targets"].items():
-        lines.append(f"{k:42} {val:12.4g}  target {tgt:10.4g}  {'met' if ok else 'MISSED'}")
+        lines.append(f"{k:54} {val:10.4g}  target {tgt:8.4g}  {'met' if ok else 'MISSED'}")
     return "\n".join(lines)
 
 
@@ -406,10 +392,10 @@ def _fused(r: dict[str, Any]) -> float:
     return float(next(v["median_us"] for k, v in r.items() if k.startswith("FastLoop.step")))
 
 
-def _documented(r: dict[str, Any]) -> float:
+def _documented(r: dict[str, Any], suffix: str = "") -> float:
     """The documented loop with the default backend (numba if installed)."""
-    key = "documented loop (numba)"
-    return float(r[key if key in r else "documented loop (python)"]["median_us"])
+    key = f"documented loop (numba){suffix}"
+    return float(r[key if key in r else f"documented loop (python){suffix}"]["median_us"])
 
 
 def _targets(res: dict[str, Any]) -> dict[str, tuple[float, float, bool]]:
@@ -417,26 +403,38 @@ def _targets(res: dict[str, Any]) -> dict[str, tuple[float, float, bool]]:
     for robot in ("wrist", "ur5"):
         r = res["step"][robot]
         tgt = TARGETS[f"step_{robot}_us"]
-        doc = _documented(r)
-        for label, val in (("documented loop", doc), ("FastLoop.step", _fused(r))):
+        doc, doc_s = _documented(r), _documented(r, " [steady]")
+        for label, val in (
+            ("documented loop", doc),
+            ("documented loop, steady", doc_s),
+            ("FastLoop.step", _fused(r)),
+        ):
             out[f"step_{robot}_us ({label})"] = (val, tgt, val <= tgt)
         # the load-independent form of the target: at most 2x the bare Pinocchio calls
         bare = r["bare_pinocchio"]["median_us"]
+        bare_s = r["bare_pinocchio [steady]"]["median_us"]
         out[f"step_{robot} documented loop / bare Pinocchio"] = (doc / bare, 2.0, doc <= 2 * bare)
+        out[f"step_{robot} documented loop / bare Pinocchio, steady"] = (
+            doc_s / bare_s,
+            2.0,
+            doc_s <= 2 * bare_s,
+        )
         rb = _fused(r) / bare
         out[f"step_{robot} FastLoop / bare Pinocchio"] = (rb, 2.0, rb <= 2.0)
         rtf = res["rtf"][robot]["simulate_fast rtf"]
         out[f"rtf_{robot}"] = (rtf, TARGETS[f"rtf_{robot}"], rtf >= TARGETS[f"rtf_{robot}"])
     ur = res["step"]["ur5"]
-    if "pink solve_ik step" in ur:
-        rp = ur["pink solve_ik step"]["median_us"] / _fused(ur)
-        out["ratio pink/FastLoop (ur5)"] = (rp, TARGETS["ratio_vs_pink"],
-                                            rp >= TARGETS["ratio_vs_pink"])  # fmt: skip
+    for label, ours in (("documented loop", _documented(ur)), ("FastLoop", _fused(ur))):
+        if "pink solve_ik step" in ur:
+            rp = ur["pink solve_ik step"]["median_us"] / ours
+            out[f"ratio pink/{label} (ur5)"] = (rp, TARGETS["ratio_vs_pink"],
+                                                rp >= TARGETS["ratio_vs_pink"])  # fmt: skip
     for robot in ("wrist", "ur5"):
         r = res["step"][robot]
-        rn = r["numpy baseline step"]["median_us"] / _fused(r)
-        out[f"ratio numpy/FastLoop ({robot})"] = (rn, TARGETS["ratio_vs_numpy"],
-                                                 rn >= TARGETS["ratio_vs_numpy"])  # fmt: skip
+        for label, ours in (("documented loop", _documented(r)), ("FastLoop", _fused(r))):
+            rn = r["numpy baseline step"]["median_us"] / ours
+            out[f"ratio numpy/{label} ({robot})"] = (rn, TARGETS["ratio_vs_numpy"],
+                                                    rn >= TARGETS["ratio_vs_numpy"])  # fmt: skip
     b = res["batch"]["body_steps_per_s"]
     out["batch_body_steps_per_s"] = (b, TARGETS["batch_body_steps_per_s"],
                                      b >= TARGETS["batch_body_steps_per_s"])  # fmt: skip

@@ -370,3 +370,26 @@ def test_set_states_validates():
         c.set_states(0.0, [1.0], LAM0)
     c.set_states(1.0, [0.9, -0.1], LAM0)
     assert c.tensor == 0.9 and c.omega0 == -0.1 and c.state.t == 1.0
+
+
+@pytest.mark.parametrize("backend", ["auto", "python"])
+def test_changing_a_setting_mid_run_takes_effect_on_the_fast_path(backend):
+    """Assigning k, l, eps_limit or the tolerant mode between updates is honoured at once by
+    the fast paths (the kernels copy them when built), exactly as by the reference path."""
+    prog = programs()["euler_turn"]
+    fast = OrientationController(prog, K, L, backend=backend)
+    ref = OrientationController(prog, K, L, fast=False)
+    changes = {100: ("k", 2.0 * K), 200: ("l", 0.5 * L), 300: ("eps_limit", 0.2),
+               400: ("eps_limit", None), 500: ("on_bad_measurement", "hold")}  # fmt: skip
+    lam, om, dt = LAM0.copy(), OMEGA0.copy(), 2e-3
+    for i in range(600):
+        if i in changes:
+            for c in (fast, ref):
+                setattr(c, *changes[i])
+        ea = fast.update(i * dt, lam, om, dt)
+        eb = ref.update(i * dt, lam, om, dt)
+        np.testing.assert_allclose(ea, eb, atol=1e-12, rtol=0, err_msg=f"step {i}")
+        om = om + dt * ea
+        lam = Q.normalize(Q.mul(lam, Q.from_rotvec(om * dt)))
+    assert fast.tensor == pytest.approx(ref.tensor, abs=1e-12)
+    assert fast.health.n_saturated == ref.health.n_saturated > 0

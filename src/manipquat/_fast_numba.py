@@ -540,6 +540,20 @@ def joint_accelerations(buf, eps, body, q, dq, M, ddq):  # type: ignore[no-untyp
     return _solve(e0, e1, e2, rot, jb, buf[7:10], q, dq, body, M[0], M[1], M[2], M[3], M[4:], ddq)
 
 
+@numba.njit(**_JIT)
+def joint_accelerations3(buf, eps, body, M, ddq):  # type: ignore[no-untyped-def]
+    """:func:`joint_accelerations` for n = 3 (no posture term: q, q̇ are not needed)."""
+    e0, e1, e2 = eps[0], eps[1], eps[2]
+    if not math.isfinite(e0 + e1 + e2):
+        return 1
+    rot = buf[10:19].reshape((3, 3))
+    jb = buf[19:28].reshape((3, 3))
+    # (ddq stands in for q and q̇, which _solve reads only for n > 3)
+    return _solve(
+        e0, e1, e2, rot, jb, buf[7:10], ddq, ddq, body, M[0], M[1], M[2], M[3], M[4:], ddq
+    )
+
+
 # ---------------------------------------------------------------------------
 # Kernel of OrientationController.update (measured mode, scalar gains)
 # ---------------------------------------------------------------------------

@@ -91,6 +91,8 @@ def _scalar_part(g: Gain) -> float:
 
 Frame = Literal["body", "inertial"]
 _F64 = np.dtype(np.float64)
+#: number types the fast paths take for t and dt as they are (others: the reference path)
+_PLAIN_REAL = frozenset({float, int, np.float64})
 
 
 def initial_error(
@@ -375,6 +377,17 @@ class OrientationController:
 
     # ------------------------------------------------------- fast-path plumbing
 
+    #: settings the fast kernels copy when they are built: assigning one rebuilds them
+    _KERNEL_CONFIG = frozenset(
+        {"program", "frame", "mode", "state_form", "k", "l", "eps_limit",
+         "on_bad_measurement", "recovery", "omega0_limit", "tensor_min"}
+    )  # fmt: skip
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in OrientationController._KERNEL_CONFIG and self.__dict__.get("_fk") is not None:
+            self._state = self._state  # sync the kernel's states, then drop the kernel
+        object.__setattr__(self, name, value)
+
     @property
     def _state(self) -> ControllerState | None:
         if self._fk_dirty:
@@ -396,6 +409,12 @@ class OrientationController:
 
     def _fast_kernel(self) -> Any:
         """The float kernel if the fast path applies now, else ``None``."""
+        d = self.__dict__
+        fk = d["_fk"]
+        if fk is not None:  # built for these settings (assigning one drops it)
+            if d["_pending"] is None and not d["_was_off"] and not d["_reset_without_omega"]:
+                return fk
+            return None
         if not (
             self._fast_allowed
             and self.mode == "measured"
@@ -488,10 +507,8 @@ class OrientationController:
             and omega.shape == (3,)
             and lam.dtype is _F64
             and omega.dtype is _F64
-            and isinstance(t, (float, int))
-            and isinstance(dt, (float, int))
-            and not isinstance(t, bool)
-            and not isinstance(dt, bool)
+            and type(t) in _PLAIN_REAL
+            and type(dt) in _PLAIN_REAL
         ):
             return None
         d = self.__dict__

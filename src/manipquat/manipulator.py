@@ -753,6 +753,7 @@ class Manipulator:
         if self._kernel is not None:
             self._k_end_link = self._kernel.end_link
             self._k_joint_accelerations = self._kernel.joint_accelerations
+            self._k_joint_accelerations3 = self._kernel.joint_accelerations3
         logger.debug(
             "Manipulator %s: frame %s, controlled %s, locked %s",
             self.name,
@@ -1420,9 +1421,22 @@ class Manipulator:
             InvalidJointStateError: bad q or q̇.
             ShapeError, InvalidValueError: bad ε or ``frame``.
         """
-        s, qa, dqa = self._state_for(q, dq)
-        kernel = self._kernel
-        if kernel is not None:
+        shape = self._shape
+        if (
+            type(q) is np.ndarray
+            and type(dq) is np.ndarray
+            and q.dtype is _F64
+            and dq.dtype is _F64
+            and q.shape == shape
+            and dq.shape == shape
+            and q.tobytes() == self._key_q
+            and dq.tobytes() == self._key_dq
+            and self._state is not None
+        ):  # the state end_link just computed (the common case of _state_for, inlined)
+            s, qa, dqa = self._state, q, dq
+        else:
+            s, qa, dqa = self._state_for(q, dq)
+        if self._kernel is not None:
             if type(eps) is np.ndarray and eps.dtype is _F64 and eps.shape == (3,):
                 ea = eps
             else:
@@ -1434,7 +1448,12 @@ class Manipulator:
             else:
                 raise InvalidValueError(f"frame: expected 'body' or 'inertial', got {frame!r}")
             out = np.empty(self._n)
-            code = self._k_joint_accelerations(s.__dict__["_buf"], ea, body, qa, dqa, self._M, out)
+            if self._n == 3:
+                code = self._k_joint_accelerations3(s.__dict__["_buf"], ea, body, self._M, out)
+            else:
+                code = self._k_joint_accelerations(
+                    s.__dict__["_buf"], ea, body, qa, dqa, self._M, out
+                )
             self._last_state = s
             if code == -1:  # σ_min >= σ0: exact solution
                 self.last_damped = False
