@@ -560,7 +560,17 @@ def joint_accelerations3(buf, eps, body, M, ddq):  # type: ignore[no-untyped-def
 
 #: slots of the controller state vector S of :func:`controller_update`
 S_LAM, S_TENSOR, S_OMEGA0, S_T_LAST, S_MIN_TENSOR = 0, 4, 5, 6, 7
-S_TENSOR_PRE, S_OMEGA0_PRE, S_OMEGA0_RATE, S_T, S_PROGRAM, S_EPS, S_LEN = 8, 9, 10, 11, 12, 28, 31
+S_TENSOR_PRE, S_OMEGA0_PRE, S_OMEGA0_RATE, S_T, S_PROGRAM, S_EPS, S_OMEGA, S_DT = (
+    8,
+    9,
+    10,
+    11,
+    12,
+    28,
+    31,
+    34,
+)
+S_LEN = 35
 
 
 @numba.njit(**_JIT)
@@ -569,7 +579,7 @@ def controller_update(t, h, lam, om, S, P, out):  # type: ignore[no-untyped-def]
 
     S = [λ⁺ of the last update (4, the sign reference), |λ|, ω0, t of the last
     update, min |λ| so far, |λ| and ω0 at t, ω0' at t, t + h, the signed program
-    at t (16), ε (3)]. P = [k, l, body, ω0 limit, |λ| limit, recovery, OMEGA_MAX,
+    at t (16), ε (3), ω at t (3), h]. P = [k, l, body, ω0 limit, |λ| limit, recovery, OMEGA_MAX,
     DT_MAX, program (17)] (program as in the module docs). Writes ε to ``out``.
     Returns -1; -2 when ω0 < −limit or |λ| < limit after the step (recovery is
     due); 1 for an input the reference path must reject and 2 for a non-finite
@@ -605,6 +615,7 @@ def controller_update(t, h, lam, om, S, P, out):  # type: ignore[no-untyped-def]
     for i in range(16):
         S[12 + i] = ps[i]
     S[28], S[29], S[30] = e0, e1, e2
+    S[31], S[32], S[33], S[34] = w0c, w1c, w2c, h
     out[0], out[1], out[2] = e0, e1, e2
     if P[5] > 0.5 and (S[5] < -P[3] or S[4] < P[4]):
         return -2

@@ -326,10 +326,11 @@ class OrientationController:
         self._law = _body_frame if frame == "body" else _inertial_frame
         # plain-float kernel of update() (see `fast`); rebuilt whenever _state is set
         self._fast_allowed = bool(fast)
-        self._compiled_kernel: Any = None
+        self._compiled = False  # whether update() may use the compiled kernel (numba)
         if fast and backend != "python":
             try:
-                self._compiled_kernel = importlib.import_module("manipquat._fast_numba")
+                importlib.import_module("manipquat._fast_numba")
+                self._compiled = True
             except ImportError:
                 if backend == "numba":
                     raise ConfigError(
@@ -383,10 +384,27 @@ class OrientationController:
          "on_bad_measurement", "recovery", "omega0_limit", "tensor_min"}
     )  # fmt: skip
 
+    #: settings that choose the algorithm itself: fixed when the controller is built
+    _FIXED = frozenset({"frame", "mode", "state_form"})
+
     def __setattr__(self, name: str, value: Any) -> None:
+        if name in OrientationController._FIXED and name in self.__dict__:
+            raise ConfigError(
+                f"{name} is fixed when an OrientationController is built (it selects the law, "
+                "the side of the gains and the meaning of the measurements): build a new one"
+            )
         if name in OrientationController._KERNEL_CONFIG and self.__dict__.get("_fk") is not None:
             self._state = self._state  # sync the kernel's states, then drop the kernel
         object.__setattr__(self, name, value)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle/copy support: the states synced into Python, without the fast kernel."""
+        if self.__dict__.get("_fk") is not None:
+            self._state = self._state  # sync, then drop the kernel (rebuilt on demand)
+        return dict(self.__dict__)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
 
     @property
     def _state(self) -> ControllerState | None:
@@ -432,8 +450,8 @@ class OrientationController:
         if self._fk is None:
             from .fastsim import CompiledController, FastController  # lazy: imports us
 
-            kernel = self._compiled_kernel
-            if kernel is not None and CompiledController.native(self.program):
+            if self._compiled and CompiledController.native(self.program):
+                kernel = importlib.import_module("manipquat._fast_numba")
                 self._fk = CompiledController(self, kernel)
             else:
                 self._fk = FastController(self)
@@ -451,7 +469,15 @@ class OrientationController:
             ten = S[8]
             d["_t_last_v"], d["_min_tensor_v"] = S[6], S[7]
             d["_fk_hin_v"] = (S[6], tuple(S[0:4]), ten, tuple(S[12:28]))
-            d["_fk_last_v"] = (tuple(S[28:31]), S[10], 0.5 * S[9] * ten)
+            # (ε, ω0', |λ|', and for _y_last: ω at t, dt, ω0 at t)
+            d["_fk_last_v"] = (
+                tuple(S[28:31]),
+                S[10],
+                0.5 * S[9] * ten,
+                tuple(S[31:34]),
+                S[34],
+                S[9],
+            )
 
     @property
     def _t_last(self) -> float:
@@ -498,6 +524,30 @@ class OrientationController:
         self._pull()
         self.__dict__["_fk_last_v"] = value
 
+    @property
+    def _y_last(self) -> FloatArray | None:
+        """The predicted (λ, ω, |λ|, ω0) at the end of the last update's hold (the gate's anchor).
+
+        The reference path stores it; after a fast update it is computed on demand from
+        that update's inputs, with the same RK4 step (:meth:`_step`).
+        """
+        self._pull()
+        d = self.__dict__
+        y: FloatArray | None = d["_y_last_v"]
+        hin, last = d.get("_fk_hin_v"), d.get("_fk_last_v")
+        if y is None and hin is not None and last is not None:
+            tf, lam_t, ten, _ = hin
+            e, r, tr, om, dtf, w0 = last
+            y = d["_y_last_v"] = self._step(
+                tf, dtf, np.array(lam_t), np.array(om), ten, w0, LawOutput(np.array(e), r, tr)
+            )
+        return y
+
+    @_y_last.setter
+    def _y_last(self, value: FloatArray | None) -> None:
+        self._pull()
+        self.__dict__["_y_last_v"] = value
+
     def _update_compiled(self, fk: Any, t: Any, lam: Any, omega: Any, dt: Any) -> Any:
         """update() in the compiled kernel; ``None`` when the reference path must handle it."""
         if not (
@@ -522,11 +572,11 @@ class OrientationController:
             return None  # the reference path raises, recovers or rejects (S untouched)
         if not live:
             d["_live"] = True
-            d["_hin"] = d["_last"] = None
-            self.last_saturated = self.last_rejected = self.last_recovered = False
+            d["_hin"] = d["_last"] = d["_y_last_v"] = None
+            d["last_saturated"] = d["last_rejected"] = d["last_recovered"] = False
         d["_fk_dirty"] = True
         if code == -2:
-            self._pending = f"runaway (ω0 = {S[5]:.4g}, |λ| = {S[4]:.4g})"
+            d["_pending"] = f"runaway (ω0 = {S[5]:.4g}, |λ| = {S[4]:.4g})"
         return out
 
     def _update_fast(self, fk: Any, t: Any, lam: Any, omega: Any, dt: Any) -> FloatArray | None:
@@ -562,18 +612,20 @@ class OrientationController:
             e = fk.update(tf, la, om, dtf)
         except ManipQuatError:
             return None  # the reference path recovers or raises (kernel state untouched)
-        self._fk_dirty = True
+        # (plain attributes written through the dict: __setattr__ is for the settings)
+        d["_fk_dirty"] = True
         w0_n, ten_n = fk.omega0, fk.tensor
         if self.recovery == "reset" and (w0_n < -self.omega0_limit or ten_n < self.tensor_min):
-            self._pending = f"runaway (ω0 = {w0_n:.4g}, |λ| = {ten_n:.4g})"
-        self.last_saturated = self.last_rejected = self.last_recovered = False
+            d["_pending"] = f"runaway (ω0 = {w0_n:.4g}, |λ| = {ten_n:.4g})"
+        d["last_saturated"] = d["last_rejected"] = d["last_recovered"] = False
         if ten_pre < d["_min_tensor_v"]:
             d["_min_tensor_v"] = ten_pre
         d["_t_last_v"] = tf
         d["_fk_hin_v"] = (tf, fk.lam, ten_pre, fk.last_program)
-        d["_fk_last_v"] = (e, fk.last_omega0_rate, 0.5 * fk.last_omega0 * ten_pre)
-        self._hin = None
-        self._last = None
+        d["_fk_last_v"] = (e, fk.last_omega0_rate, 0.5 * fk.last_omega0 * ten_pre, tuple(om), dtf,
+                           fk.last_omega0)  # fmt: skip
+        d["_y_last_v"] = None  # the prediction, computed from these if the gate asks for it
+        d["_hin"] = d["_last"] = None
         return np.array(e)
 
     # ------------------------------------------------------------------ state
@@ -609,7 +661,7 @@ class OrientationController:
     def last(self) -> LawOutput | None:
         """The law output of the last update."""
         if self._last is None and self._fk_last is not None:
-            e, r, tr = self._fk_last
+            e, r, tr = self._fk_last[:3]
             self._last = LawOutput(np.array(e), float(r), float(tr))
         return self._last
 
