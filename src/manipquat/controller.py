@@ -548,37 +548,6 @@ class OrientationController:
         self._pull()
         self.__dict__["_y_last_v"] = value
 
-    def _update_compiled(self, fk: Any, t: Any, lam: Any, omega: Any, dt: Any) -> Any:
-        """update() in the compiled kernel; ``None`` when the reference path must handle it."""
-        if not (
-            type(lam) is np.ndarray
-            and type(omega) is np.ndarray
-            and lam.shape == (4,)
-            and omega.shape == (3,)
-            and lam.dtype is _F64
-            and omega.dtype is _F64
-            and type(t) in _PLAIN_REAL
-            and type(dt) in _PLAIN_REAL
-        ):
-            return None
-        d = self.__dict__
-        S = fk.S
-        live = d["_live"]
-        if not live:  # hand the bookkeeping to the kernel
-            S[6], S[7] = d["_t_last_v"], d["_min_tensor_v"]
-        out = np.empty(3)
-        code = fk.kernel.controller_update(float(t), float(dt), lam, omega, S, fk.P, out)
-        if code >= 0:
-            return None  # the reference path raises, recovers or rejects (S untouched)
-        if not live:
-            d["_live"] = True
-            d["_hin"] = d["_last"] = d["_y_last_v"] = None
-            d["last_saturated"] = d["last_rejected"] = d["last_recovered"] = False
-        d["_fk_dirty"] = True
-        if code == -2:
-            d["_pending"] = f"runaway (ω0 = {S[5]:.4g}, |λ| = {S[4]:.4g})"
-        return out
-
     def _update_fast(self, fk: Any, t: Any, lam: Any, omega: Any, dt: Any) -> FloatArray | None:
         """update() on plain floats; ``None`` when the reference path must handle the call."""
         if not (
@@ -776,14 +745,46 @@ class OrientationController:
                 a rejected first call leaves the controller uninitialized).
             BadMeasurementError: tolerant mode, too many rejected samples in a row.
         """
-        fk = self._fast_kernel()
-        if fk is not None:
-            if fk.compiled:
-                eps_fast = self._update_compiled(fk, t, lam, omega, dt)
-            else:
+        d = self.__dict__
+        fk = d["_fk"]
+        if fk is None:
+            fk = self._fast_kernel()  # built if the fast path applies now, else None
+        if fk is not None and not fk.compiled:
+            if self._fast_kernel() is not None:  # (its per-call conditions)
                 eps_fast = self._update_fast(fk, t, lam, omega, dt)
-            if eps_fast is not None:
-                return eps_fast
+                if eps_fast is not None:
+                    return eps_fast
+        elif (
+            fk is not None
+            and d["_pending"] is None
+            and not d["_was_off"]
+            and not d["_reset_without_omega"]
+            and type(lam) is np.ndarray
+            and type(omega) is np.ndarray
+            and lam.shape == (4,)
+            and omega.shape == (3,)
+            and lam.dtype is _F64
+            and omega.dtype is _F64
+            and type(t) in _PLAIN_REAL
+            and type(dt) in _PLAIN_REAL
+        ):
+            # The compiled kernel (the per-call conditions of _fast_kernel, inlined).
+            S = fk.S
+            live = d["_live"]
+            if not live:  # hand the bookkeeping to the kernel
+                S[6], S[7] = d["_t_last_v"], d["_min_tensor_v"]
+            out = np.empty(3)
+            code = fk.update_kernel(float(t), float(dt), lam, omega, S, fk.P, out)
+            if code < 0:
+                if not live:
+                    d["_live"] = True
+                    d["_hin"] = d["_last"] = d["_y_last_v"] = None
+                    d["last_saturated"] = d["last_rejected"] = d["last_recovered"] = False
+                d["_fk_dirty"] = True
+                if code == -2:
+                    d["_pending"] = f"runaway (ω0 = {S[5]:.4g}, |λ| = {S[4]:.4g})"
+                return out
+            # else: the reference path raises, recovers or rejects (S untouched)
         return self._update_reference(t, lam, omega, dt)
 
     def _update_reference(self, t: Any, lam: Any, omega: Any, dt: Any) -> FloatArray:

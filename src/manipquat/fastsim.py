@@ -327,6 +327,7 @@ class CompiledController:
         st = c.state
         self.controller = c
         self.kernel = kernel
+        self.update_kernel = kernel.controller_update
         self.body = c.frame == "body"
         self.k, self.l = float(c.k), float(c.l)
         S = np.zeros(kernel.S_LEN)

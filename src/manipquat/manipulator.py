@@ -750,6 +750,7 @@ class Manipulator:
         self._kernel: Any = None if backend == "python" else _kernels(backend == "numba")
         #: ``"numba"`` (the per-step work around Pinocchio is compiled) or ``"python"``
         self.backend = "numba" if self._kernel is not None else "python"
+        self._k_end_link: Any = None
         if self._kernel is not None:
             self._k_end_link = self._kernel.end_link
             self._k_joint_accelerations = self._kernel.joint_accelerations
@@ -1207,12 +1208,39 @@ class Manipulator:
             and dq.dtype is _F64
             and q.shape == self._shape
             and dq.shape == self._shape
-        ):  # the common case of _state_for, inlined (hot path)
+        ):  # float64 vectors of the right length (anything else: _state_for converts)
             kq, kdq = q.tobytes(), dq.tobytes()
             state = self._state
             if kq == self._key_q and kdq == self._key_dq and state is not None:
                 return state
-            return self._compute(q, dq, kq, kdq)
+            kernel = self._k_end_link
+            if kernel is None:
+                return self._compute(q, dq, kq, kdq)
+            # Compiled: one Pinocchio pass, computeJointJacobiansTimeVariation (joint
+            # placements, velocities, WORLD J and J̇), then one compiled call reading them
+            # through views of the Data (_fast_numba.end_link). It tests finiteness after
+            # the pass, which takes non-finite revolute angles.
+            coords, d = self._coords, self.data
+            if coords.identity:
+                qp = q
+            else:
+                _check_finite(q, "q")
+                qp = coords.to_pin_fast(q)
+            pin.computeJointJacobiansTimeVariation(self.model, d, qp, dq)
+            views = self._views
+            if views is None or views[0] is not d:
+                views = self._data_views()
+            buf = np.empty(self._buf_len)
+            if kernel(views[1], views[2], views[3], q, dq, self._W, buf) >= 0:
+                _check_finite(q, "q")  # only reached with a non-finite entry
+                _check_finite(dq, "dq")
+            # A lazy state on the packed kinematics (hot path: no checks, no copies):
+            # lam and omega_body are views of buf now, the other fields on access.
+            state = _new(EndLinkState)
+            sd = state.__dict__
+            sd["lam"], sd["omega_body"], sd["_buf"], sd["_lazy"] = buf[:4], buf[4:7], buf, True
+            self._key_q, self._key_dq, self._state = kq, kdq, state
+            return state
         return self._state_for(q, dq)[0]
 
     @property
@@ -1236,6 +1264,8 @@ class Manipulator:
             dqa = dq
         else:
             dqa = self._joint_vector_convert(dq, "dq")
+        if self._k_end_link is not None:
+            return self.end_link(qa, dqa), qa, dqa  # the compiled pass (or the cached state)
         kq, kdq = qa.tobytes(), dqa.tobytes()
         if kq == self._key_q and kdq == self._key_dq:
             state = self._state
@@ -1244,57 +1274,34 @@ class Manipulator:
         return self._compute(qa, dqa, kq, kdq), qa, dqa
 
     def _compute(self, qa: FloatArray, dqa: FloatArray, kq: bytes, kdq: bytes) -> EndLinkState:
-        """Lean pass; the inertial parts and σ_min are lazy (see :class:`EndLinkState`).
+        """The plain-Python pass (backend="python"; the compiled one is in :meth:`end_link`).
 
-        Compiled (numba): one Pinocchio pass, ``computeJointJacobiansTimeVariation``
-        (joint placements, velocities, WORLD J and J̇), and one compiled call that
-        reads them through views of the Data (``_fast_numba.end_link``). Plain
-        Python: six Pinocchio calls (FK with a = 0, the frame placement, J, the
-        frame velocity and acceleration in LOCAL), λ in plain floats.
+        Six Pinocchio calls (FK with a = 0, the frame placement, J, the frame velocity
+        and acceleration in LOCAL), λ in plain floats; the inertial parts and σ_min
+        are lazy (see :class:`EndLinkState`).
         """
-        kernel = self._kernel
-        coords = self._coords
-        m, d = self.model, self.data
         # One finiteness test for both vectors (a sum of finite values is finite unless
-        # it overflows; then the exact per-vector checks decide); the compiled kernel
-        # tests after the Pinocchio pass, which takes non-finite revolute angles.
-        if (not coords.identity or kernel is None) and not math.isfinite(
-            sum(qa.tolist()) + sum(dqa.tolist())
-        ):
+        # it overflows; then the exact per-vector checks decide).
+        if not math.isfinite(sum(qa.tolist()) + sum(dqa.tolist())):
             _check_finite(qa, "q")
             _check_finite(dqa, "dq")
+        coords = self._coords
+        m, d, fid = self.model, self.data, self.frame_id
         qp = qa if coords.identity else coords.to_pin_fast(qa)
-        if kernel is not None:
-            pin.computeJointJacobiansTimeVariation(m, d, qp, dqa)
-            views = self._views
-            if views is None or views[0] is not d:
-                views = self._data_views()
-            buf = np.empty(self._buf_len)
-            if self._k_end_link(views[1], views[2], views[3], qa, dqa, self._W, buf) >= 0:
-                _check_finite(qa, "q")  # only reached with a non-finite entry
-                _check_finite(dqa, "dq")
-            # A lazy state on the packed kinematics (hot path: no checks, no copies):
-            # lam and omega_body are views of buf now, the other fields on access.
-            state = _new(EndLinkState)
-            sd = state.__dict__
-            sd["lam"], sd["omega_body"], sd["_buf"], sd["_lazy"] = buf[:4], buf[4:7], buf, True
-        else:
-            fid = self.frame_id
-            # (the six calls of the plain path are faster here than one pass + numpy)
-            pin.forwardKinematics(m, d, qp, dqa, self._zero_v)
-            rot = pin.updateFramePlacement(m, d, fid).rotation
-            pin.computeJointJacobians(m, d)
-            jb = pin.getFrameJacobian(m, d, fid, _LOCAL)[3:]
-            wb = pin.getFrameVelocity(m, d, fid, _LOCAL).angular
-            # Spatial and classical accelerations have the same angular part (J̇ q̇).
-            ab = pin.getFrameAcceleration(m, d, fid, _LOCAL).angular
-            # λ from the rotation matrix, sign continuous with the reference.
-            w, x, y, z = quat._wxyz_from_rows(*rot.tolist())
-            r0, r1, r2, r3 = self._W[:4].tolist()
-            if w * r0 + x * r1 + y * r2 + z * r3 < 0.0:
-                w, x, y, z = -w, -x, -y, -z
-            self._W[:4] = lam = np.array((w, x, y, z))
-            state = EndLinkState._lazy(lam, rot, wb, jb, ab)
+        pin.forwardKinematics(m, d, qp, dqa, self._zero_v)
+        rot = pin.updateFramePlacement(m, d, fid).rotation
+        pin.computeJointJacobians(m, d)
+        jb = pin.getFrameJacobian(m, d, fid, _LOCAL)[3:]
+        wb = pin.getFrameVelocity(m, d, fid, _LOCAL).angular
+        # Spatial and classical accelerations have the same angular part (J̇ q̇).
+        ab = pin.getFrameAcceleration(m, d, fid, _LOCAL).angular
+        # λ from the rotation matrix, sign continuous with the reference.
+        w, x, y, z = quat._wxyz_from_rows(*rot.tolist())
+        r0, r1, r2, r3 = self._W[:4].tolist()
+        if w * r0 + x * r1 + y * r2 + z * r3 < 0.0:
+            w, x, y, z = -w, -x, -y, -z
+        self._W[:4] = lam = np.array((w, x, y, z))
+        state = EndLinkState._lazy(lam, rot, wb, jb, ab)
         self._key_q, self._key_dq, self._state = kq, kdq, state
         return state
 
