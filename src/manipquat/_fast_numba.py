@@ -35,6 +35,20 @@ import numba
 import numpy as np
 
 _JIT: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+
+def entry_point(dispatcher: Any, *samples: Any) -> Any:
+    """The compiled function of ``dispatcher`` for the argument types of ``samples``.
+
+    Calling it skips the dispatcher's type resolution (measured: about 1 µs less per
+    documented loop step, three calls). It does NOT check its arguments: callers pass
+    exactly these types (float64, C-contiguous 1-d where the samples are; they test
+    user arrays per call and use the dispatcher otherwise). Compiled or loaded from
+    numba's cache here.
+    """
+    return dispatcher.compile(tuple(numba.typeof(a) for a in samples))
+
+
 _TWO_PI_3 = 2.0 * math.pi / 3.0
 
 

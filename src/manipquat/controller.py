@@ -93,6 +93,7 @@ Frame = Literal["body", "inertial"]
 _F64 = np.dtype(np.float64)
 #: number types the fast paths take for t and dt as they are (others: the reference path)
 _PLAIN_REAL = frozenset({float, int, np.float64})
+_C1 = (8,)  # the strides of a contiguous float64 vector
 
 
 def initial_error(
@@ -774,7 +775,10 @@ class OrientationController:
             if not live:  # hand the bookkeeping to the kernel
                 S[6], S[7] = d["_t_last_v"], d["_min_tensor_v"]
             out = np.empty(3)
-            code = fk.update_kernel(float(t), float(dt), lam, omega, S, fk.P, out)
+            if lam.strides == _C1 and omega.strides == _C1:  # the entry point's types
+                code = fk.update_kernel(float(t), float(dt), lam, omega, S, fk.P, out)
+            else:
+                code = fk.update_dispatch(float(t), float(dt), lam, omega, S, fk.P, out)
             if code < 0:
                 if not live:
                     d["_live"] = True

@@ -327,7 +327,7 @@ class CompiledController:
         st = c.state
         self.controller = c
         self.kernel = kernel
-        self.update_kernel = kernel.controller_update
+        self.update_dispatch = kernel.controller_update  # any array layout
         self.body = c.frame == "body"
         self.k, self.l = float(c.k), float(c.l)
         S = np.zeros(kernel.S_LEN)
@@ -338,6 +338,11 @@ class CompiledController:
         head = [self.k, self.l, 1.0 if self.body else 0.0, c.omega0_limit, c.tensor_min,
                 1.0 if c.recovery == "reset" else 0.0, OMEGA_MAX, DT_MAX]  # fmt: skip
         self.P = np.array(head + _program_params(c.program, st.sign))
+        v3 = np.zeros(3)
+        #: the kernel for C-contiguous float64 λ, ω (see _fast_numba.entry_point)
+        self.update_kernel = kernel.entry_point(
+            kernel.controller_update, 0.0, 0.0, np.zeros(4), v3, S, self.P, v3
+        )
 
     @staticmethod
     def native(program: Any) -> bool:

@@ -114,6 +114,7 @@ _PRISMATIC = frozenset(
 _TWO_PI_3 = 2.0 * math.pi / 3.0
 _F64 = np.dtype(np.float64)
 _new = object.__new__
+_C1 = (8,)  # the strides of a contiguous float64 vector
 
 
 # ---------------------------------------------------------------------------
@@ -751,10 +752,11 @@ class Manipulator:
         #: ``"numba"`` (the per-step work around Pinocchio is compiled) or ``"python"``
         self.backend = "numba" if self._kernel is not None else "python"
         self._k_end_link: Any = None
+        self._ep_end_link: Any = None  # entry points (see _fast_numba.entry_point), built on use
+        self._ep_joint_accelerations: Any = None
         if self._kernel is not None:
             self._k_end_link = self._kernel.end_link
             self._k_joint_accelerations = self._kernel.joint_accelerations
-            self._k_joint_accelerations3 = self._kernel.joint_accelerations3
         logger.debug(
             "Manipulator %s: frame %s, controlled %s, locked %s",
             self.name,
@@ -1231,7 +1233,11 @@ class Manipulator:
             if views is None or views[0] is not d:
                 views = self._data_views()
             buf = np.empty(self._buf_len)
-            if kernel(views[1], views[2], views[3], q, dq, self._W, buf) >= 0:
+            if q.strides == _C1 and dq.strides == _C1:  # the entry point's types
+                code = self._ep_end_link(views[1], views[2], views[3], q, dq, self._W, buf)
+            else:
+                code = kernel(views[1], views[2], views[3], q, dq, self._W, buf)
+            if code >= 0:
                 _check_finite(q, "q")  # only reached with a non-finite entry
                 _check_finite(dq, "dq")
             # A lazy state on the packed kinematics (hot path: no checks, no copies):
@@ -1322,6 +1328,11 @@ class Manipulator:
                     "this Pinocchio build returns copies of Data members; use backend='python'"
                 )
         self._views = views
+        # the compiled end_link for exactly these views and contiguous float64 q, q̇
+        z = np.zeros(self._n)
+        self._ep_end_link = self._kernel.entry_point(
+            self._kernel.end_link, *views[1:], z, z, self._W, np.empty(self._buf_len)
+        )
         return views
 
     def _pinocchio_pass(self, qa: FloatArray, dqa: FloatArray) -> tuple[Any, Any, Any]:
@@ -1367,6 +1378,17 @@ class Manipulator:
             return self._damping2(sigma)
         self._warn_armed = True
         return 0.0
+
+    def _joint_accelerations_entry(self) -> Any:
+        """The compiled solve for contiguous float64 arrays (built on first use)."""
+        k, n = self._kernel, self._n
+        buf, e, z = np.empty(self._buf_len), np.zeros(3), np.zeros(n)
+        if n == 3:
+            ep = k.entry_point(k.joint_accelerations3, buf, e, True, self._M, z)
+        else:
+            ep = k.entry_point(k.joint_accelerations, buf, e, True, z, z, self._M, z)
+        self._ep_joint_accelerations = ep
+        return ep
 
     def _warn_singular(self, sigma: float, stacklevel: int) -> None:
         """Issue the SingularityWarning (once until σ_min rises above σ0 again)."""
@@ -1455,8 +1477,15 @@ class Manipulator:
             else:
                 raise InvalidValueError(f"frame: expected 'body' or 'inertial', got {frame!r}")
             out = np.empty(self._n)
+            ep = self._ep_joint_accelerations
+            if ep is None:
+                ep = self._joint_accelerations_entry()
+            if ea.strides != _C1:
+                ea = ea.copy()  # the entry point takes contiguous ε (q, q̇: as in end_link)
             if self._n == 3:
-                code = self._k_joint_accelerations3(s.__dict__["_buf"], ea, body, self._M, out)
+                code = ep(s.__dict__["_buf"], ea, body, self._M, out)
+            elif qa.strides == _C1 and dqa.strides == _C1:
+                code = ep(s.__dict__["_buf"], ea, body, qa, dqa, self._M, out)
             else:
                 code = self._k_joint_accelerations(
                     s.__dict__["_buf"], ea, body, qa, dqa, self._M, out
