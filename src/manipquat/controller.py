@@ -226,6 +226,27 @@ class ControllerHealth:
     linear: bool
 
 
+class _Pulled:
+    """An OrientationController attribute the compiled kernel holds while it runs (live).
+
+    Reading or assigning it first pulls the kernel's bookkeeping back into Python
+    (``OrientationController._pull``); the value lives in ``__dict__["_<name>_v"]``.
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.key = "_" + name.lstrip("_") + "_v"
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        if obj is None:
+            return self
+        obj._pull()
+        return obj.__dict__[self.key]
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        obj._pull()
+        obj.__dict__[self.key] = value
+
+
 class OrientationController:
     """Chelnokov's orientation controller (kinematic problem: the output is ε).
 
@@ -480,50 +501,11 @@ class OrientationController:
                 S[9],
             )
 
-    @property
-    def _t_last(self) -> float:
-        self._pull()
-        t: float = self.__dict__["_t_last_v"]
-        return t
-
-    @_t_last.setter
-    def _t_last(self, value: float) -> None:
-        self._pull()
-        self.__dict__["_t_last_v"] = value
-
-    @property
-    def min_tensor(self) -> float:
-        """The smallest |λ| at an update since reset (EQUATIONS.md §4.2)."""
-        self._pull()
-        m: float = self.__dict__["_min_tensor_v"]
-        return m
-
-    @min_tensor.setter
-    def min_tensor(self, value: float) -> None:
-        self._pull()
-        self.__dict__["_min_tensor_v"] = value
-
-    @property
-    def _fk_hin(self) -> tuple[Any, ...] | None:
-        self._pull()
-        h: tuple[Any, ...] | None = self.__dict__["_fk_hin_v"]
-        return h
-
-    @_fk_hin.setter
-    def _fk_hin(self, value: tuple[Any, ...] | None) -> None:
-        self._pull()
-        self.__dict__["_fk_hin_v"] = value
-
-    @property
-    def _fk_last(self) -> tuple[Any, ...] | None:
-        self._pull()
-        h: tuple[Any, ...] | None = self.__dict__["_fk_last_v"]
-        return h
-
-    @_fk_last.setter
-    def _fk_last(self, value: tuple[Any, ...] | None) -> None:
-        self._pull()
-        self.__dict__["_fk_last_v"] = value
+    _t_last = _Pulled()
+    #: The smallest |λ| at an update since reset (EQUATIONS.md §4.2).
+    min_tensor = _Pulled()
+    _fk_hin = _Pulled()
+    _fk_last = _Pulled()
 
     @property
     def _y_last(self) -> FloatArray | None:
