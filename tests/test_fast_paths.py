@@ -336,3 +336,73 @@ def test_simulate_engine_fast_equals_reference():
     plant, ctrl, q0, dq0 = build_scenario("wrist", "turn")
     with pytest.raises(ConfigError):
         simulate(plant, ctrl, q0, dq0, duration=1.0, dt=1e-3, engine="fast")  # continuous
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")
+def test_fused_loops_take_a_python_backend_manipulator():
+    """FastLoop and simulate_fast compile their loop even for a Manipulator(backend="python"),
+    with the numbers of the same loop on a numba-backed manipulator."""
+    out = {}
+    for b in ("python", "numba"):
+        m = Manipulator.from_example_robot_data("ur5", backend=b)
+        q0 = m.reference_q + 0.1
+        s = m.end_link(q0, np.zeros(m.nq))
+        prog = PlaneEulerTurn.about_axis([0.2, 0.5, 1.0], 1.0, 1.0, start=s.lam)
+        c = OrientationController(prog, 4.0, 8.0)
+        c.reset(0.0, s.lam, s.omega_body)
+        loop = FastLoop(m, c)
+        assert loop.backend == "numba"
+        ddq = loop.step(0.0, q0, np.zeros(m.nq), 1e-3)
+        c2 = OrientationController(prog, 4.0, 8.0)
+        run = simulate_fast(m, c2, q0, None, duration=0.2, dt=1e-3)
+        out[b] = (ddq, run.q[-1])
+    np.testing.assert_allclose(out["python"][0], out["numba"][0], atol=TOL, rtol=0)
+    np.testing.assert_allclose(out["python"][1], out["numba"][1], atol=TOL, rtol=0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_manipulator_pickles_and_copies_independently(backend):
+    """pickle, deepcopy and copy of a Manipulator give the same kinematics and solves, and a
+    copy's settings (posture, gains) do not leak into the original's compiled kernels."""
+    import copy
+    import pickle
+
+    m = Manipulator.from_example_robot_data("ur5", backend=backend)
+    rng = np.random.default_rng(17)
+    qs, dqs = _states(m, rng, 5)
+    eps = rng.uniform(-2, 2, 3)
+    m.end_link(qs[0], dqs[0])
+    want = [m.joint_accelerations(q, dq, eps) for q, dq in zip(qs, dqs, strict=True)]
+    for other in (pickle.loads(pickle.dumps(m)), copy.deepcopy(m), copy.copy(m)):
+        assert other.backend == m.backend
+        got = [other.joint_accelerations(q, dq, eps) for q, dq in zip(qs, dqs, strict=True)]
+        np.testing.assert_allclose(got, want, atol=TOL, rtol=0)
+        other.posture_kp = 2.0 * m.posture_kp
+        other.posture = m.posture + 0.3
+        again = [m.joint_accelerations(q, dq, eps) for q, dq in zip(qs, dqs, strict=True)]
+        np.testing.assert_allclose(again, want, atol=TOL, rtol=0)  # the original is unchanged
+        changed = [other.joint_accelerations(q, dq, eps) for q, dq in zip(qs, dqs, strict=True)]
+        assert np.abs(np.array(changed) - np.array(want)).max() > 1e-3  # the copy did change
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")
+def test_update_with_lists_and_huge_times_goes_to_the_reference_path():
+    """Inputs the fast paths do not take (lists, float32 arrays, a huge int time) run the
+    reference path without building a kernel per call, and give its answers and errors."""
+    from manipquat.exceptions import InvalidTimeError
+
+    prog = PlaneEulerTurn.about_axis([0.2, 0.5, 1.0], 2.0, 1.0)
+    lam0 = Q.normalize(np.array([1.0, 0.1, 0.2, 0.3]))
+    a = OrientationController(prog, 3.0, 9.0)
+    b = OrientationController(prog, 3.0, 9.0, fast=False)
+    for c in (a, b):
+        c.reset(0.0, lam0, np.zeros(3))
+    for i in range(20):
+        lam = lam0.tolist() if i % 2 else lam0.astype(np.float32)
+        ea = a.update(i * 1e-3, lam, [0.1, 0.0, 0.0], 1e-3)
+        eb = b.update(i * 1e-3, lam, [0.1, 0.0, 0.0], 1e-3)
+        np.testing.assert_allclose(ea, eb, atol=1e-12, rtol=0)
+        assert a._fk is None  # no kernel was built for these calls
+    for c in (a, b):
+        with pytest.raises(InvalidTimeError):
+            c.update(10**400, lam0, np.zeros(3), 1e-3)

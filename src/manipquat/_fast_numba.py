@@ -46,7 +46,15 @@ def entry_point(dispatcher: Any, *samples: Any) -> Any:
     user arrays per call and use the dispatcher otherwise). Compiled or loaded from
     numba's cache here.
     """
-    return dispatcher.compile(tuple(numba.typeof(a) for a in samples))
+    sig = tuple(numba.typeof(a) for a in samples)
+    key = (dispatcher, sig)
+    ep = _ENTRY_POINTS.get(key)
+    if ep is None:
+        ep = _ENTRY_POINTS[key] = dispatcher.compile(sig)
+    return ep
+
+
+_ENTRY_POINTS: dict[Any, Any] = {}
 
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0

@@ -128,6 +128,8 @@ def finite_float(x: Any, name: str, exc: type[ManipQuatError] = InvalidValueErro
         v = float(x)
     except (TypeError, ValueError):
         raise TypeError(f"{name}: expected a real number, got {type(x).__name__}") from None
+    except OverflowError:  # e.g. an int beyond the float range
+        raise exc(f"{name}: expected a finite number, got a value beyond the float range") from None
     if not math.isfinite(v):
         raise exc(f"{name}: expected a finite number, got {v}")
     return v

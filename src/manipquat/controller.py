@@ -546,7 +546,10 @@ class OrientationController:
             and not isinstance(dt, bool)
         ):
             return None
-        tf, dtf = float(t), float(dt)
+        try:
+            tf, dtf = float(t), float(dt)
+        except OverflowError:  # a huge int: the reference path rejects it
+            return None
         la, om = lam.tolist(), omega.tolist()
         n2 = la[0] * la[0] + la[1] * la[1] + la[2] * la[2] + la[3] * la[3]
         d = self.__dict__  # never live here: the bookkeeping is in Python
@@ -728,6 +731,17 @@ class OrientationController:
                 a rejected first call leaves the controller uninitialized).
             BadMeasurementError: tolerant mode, too many rejected samples in a row.
         """
+        if not (
+            type(lam) is np.ndarray
+            and type(omega) is np.ndarray
+            and lam.shape == (4,)
+            and omega.shape == (3,)
+            and lam.dtype is _F64
+            and omega.dtype is _F64
+            and type(t) in _PLAIN_REAL
+            and type(dt) in _PLAIN_REAL
+        ):  # only float64 arrays and plain numbers take the fast paths
+            return self._update_reference(t, lam, omega, dt)
         d = self.__dict__
         fk = d["_fk"]
         if fk is None:
@@ -742,14 +756,7 @@ class OrientationController:
             and d["_pending"] is None
             and not d["_was_off"]
             and not d["_reset_without_omega"]
-            and type(lam) is np.ndarray
-            and type(omega) is np.ndarray
-            and lam.shape == (4,)
-            and omega.shape == (3,)
-            and lam.dtype is _F64
-            and omega.dtype is _F64
-            and type(t) in _PLAIN_REAL
-            and type(dt) in _PLAIN_REAL
+            and abs(t) < 1e300  # (float(t) of a huge int would overflow)
         ):
             # The compiled kernel (the per-call conditions of _fast_kernel, inlined).
             S = fk.S
@@ -757,10 +764,11 @@ class OrientationController:
             if not live:  # hand the bookkeeping to the kernel
                 S[6], S[7] = d["_t_last_v"], d["_min_tensor_v"]
             out = np.empty(3)
+            tf, dtf = float(t), float(dt) if abs(dt) < 1e300 else math.inf
             if lam.strides == _C1 and omega.strides == _C1:  # the entry point's types
-                code = fk.update_kernel(float(t), float(dt), lam, omega, S, fk.P, out)
+                code = fk.update_kernel(tf, dtf, lam, omega, S, fk.P, out)
             else:
-                code = fk.update_dispatch(float(t), float(dt), lam, omega, S, fk.P, out)
+                code = fk.update_dispatch(tf, dtf, lam, omega, S, fk.P, out)
             if code < 0:
                 if not live:
                     d["_live"] = True

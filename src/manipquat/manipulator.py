@@ -22,7 +22,19 @@ Pinocchio calls, exactly:
   Geometry (lazy, on first use of :attr:`Manipulator.visual_model` /
   :attr:`Manipulator.collision_model`): ``pin.buildGeomFromUrdf(full_model,
   path, pin.GeometryType.VISUAL | COLLISION, package_dirs=...)``.
-* Per :meth:`Manipulator.end_link` (one pass, then cached for the same (q, q̇)):
+* Per :meth:`Manipulator.end_link` (one pass, then cached for the same (q, q̇)),
+  compiled backend (numba installed, ``backend="auto"``):
+
+  1. ``pin.computeJointJacobiansTimeVariation(model, data, q, dq)``: joint
+     placements ``oMi``, velocities, the WORLD joint Jacobian ``J`` and its time
+     variation ``dJ``, read through numpy views of ``data`` (persistent, so
+     ``data``'s members must not be reassigned): R = ``oMi[parent].rotation`` R_f
+     (R_f: the frame in its parent joint), J_ξ = the angular rows of ``J`` on the
+     joints that move the frame, J_X = Rᵀ J_ξ, ω_X = J_X q̇, J̇_X q̇ = Rᵀ (angular
+     rows of ``dJ``) q̇, λ from R; ``data.oMf`` is not updated.
+
+  Plain-Python backend (``backend="python"``) and :meth:`Manipulator.end_link_reference`
+  style calls:
 
   1. ``pin.forwardKinematics(model, data, q, dq, 0)``: placements, velocities
      and accelerations at q̈ = 0, so the acceleration is the drift J̇ q̇;
@@ -134,7 +146,8 @@ class EndLinkState:
         lam: unit orientation quaternion λ+ of X in ξ, (w, x, y, z), shape (4,);
             ``to_matrix(lam) == rotation``. Its sign is kept continuous from one
             call to the next (λ_k · λ_{k−1} >= 0), see :meth:`Manipulator.reset_sign`.
-        rotation: R = Pinocchio ``oMf.rotation`` (body → base), shape (3, 3).
+        rotation: R = the frame's rotation in the base, Pinocchio's ``oMf.rotation``
+            (body → base), shape (3, 3).
         omega_body: ω_X = J_X q̇, body projections [rad/s], shape (3,). For the
             wrist this is (3.8).
         omega_inertial: ω_ξ = R ω_X [rad/s], shape (3,). Wrist: (3.9).
@@ -586,6 +599,12 @@ class Manipulator:
 
     The inertial-frame solve uses J_ξ = R J_X, J̇_ξ q̇ = R J̇_X q̇, so it is the
     body solve with b_X = Rᵀ ε_ξ − J̇_X q̇ (identical solutions, same σ).
+
+    The Pinocchio ``model`` and the frame are read when the manipulator is built
+    (limits, coordinates, the frame's placement): build a new Manipulator after
+    changing them. :attr:`data` may be replaced by a new ``model.createData()``,
+    but its members must not be reassigned (the compiled backend reads them
+    through views).
 
     Args:
         model: a Pinocchio ``Model`` of the whole robot (kept as
@@ -1322,18 +1341,43 @@ class Manipulator:
         d = self.data
         jid = int(self.model.frames[self.frame_id].parentJoint)
         views = (d, d.oMi[jid].rotation, d.J, d.dJ)
-        for a, shape in zip(views[1:], ((3, 3), (6, self._n), (6, self._n)), strict=True):
-            if a.shape != shape or a.flags.owndata:
+        again = (d.oMi[jid].rotation, d.J, d.dJ)  # a view has the same memory both times
+        for a, b, shape in zip(views[1:], again, ((3, 3), (6, self._n), (6, self._n)), strict=True):
+            if a.shape != shape or a.ctypes.data != b.ctypes.data:
                 raise RobotModelError(
                     "this Pinocchio build returns copies of Data members; use backend='python'"
                 )
+        kernel = self._kernel
+        if kernel is not None:
+            # the compiled end_link for exactly these views and contiguous float64 q, q̇
+            z = np.zeros(self._n)
+            self._ep_end_link = kernel.entry_point(
+                kernel.end_link, *views[1:], z, z, self._W, np.empty(self._buf_len)
+            )
         self._views = views
-        # the compiled end_link for exactly these views and contiguous float64 q, q̇
-        z = np.zeros(self._n)
-        self._ep_end_link = self._kernel.entry_point(
-            self._kernel.end_link, *views[1:], z, z, self._W, np.empty(self._buf_len)
-        )
         return views
+
+    # pickling / copying: the compiled kernels, the Data views and the entry points are
+    # rebuilt on use; the arrays the kernels read (_M, _W) are the copy's own
+    _UNPICKLED = ("_kernel", "_k_end_link", "_k_joint_accelerations", "_views",
+                  "_ep_end_link", "_ep_joint_accelerations")  # fmt: skip
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = {k: v for k, v in self.__dict__.items() if k not in self._UNPICKLED}
+        state["_M"], state["_W"] = self._M.copy(), self._W.copy()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        for k in self._UNPICKLED:
+            self.__dict__[k] = None
+        if self.backend == "numba":
+            self._kernel = _kernels(False)
+            if self._kernel is None:  # unpickled where numba is missing
+                self.backend = "python"
+            else:
+                self._k_end_link = self._kernel.end_link
+                self._k_joint_accelerations = self._kernel.joint_accelerations
 
     def _pinocchio_pass(self, qa: FloatArray, dqa: FloatArray) -> tuple[Any, Any, Any]:
         """Run the one Pinocchio pass; return the Data views (R_i, J, J̇) (compiled loops).
