@@ -317,10 +317,10 @@ def test_wrist_joint_accelerations_equal_3_10_and_3_11(wrist):
 def test_joint_accelerations_reuses_end_link(wrist, monkeypatch):
     """end_link then joint_accelerations at the same (q, q̇) runs the Pinocchio pass once."""
     calls = []
-    fk = pin.computeJointJacobiansTimeVariation
-    monkeypatch.setattr(
-        pin, "computeJointJacobiansTimeVariation", lambda *a: (calls.append(1), fk(*a))[1]
-    )
+    # the pass that starts each backend's end_link (compiled / plain Python)
+    for name in ("computeJointJacobiansTimeVariation", "forwardKinematics"):
+        f = getattr(pin, name)
+        monkeypatch.setattr(pin, name, lambda *a, f=f: (calls.append(1), f(*a))[1])
     q, dq = np.array([0.1, 0.2, 0.3]), np.array([0.3, 0.2, 0.1])
     s = wrist.end_link(q, dq)
     wrist.joint_accelerations(q, dq, np.ones(3))
