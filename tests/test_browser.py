@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 from pathlib import Path
 
@@ -49,22 +50,44 @@ def chromium() -> str:
     return exe
 
 
-def screenshot(exe: str, page: Path, out: Path, tmp: Path) -> np.ndarray:
-    r = subprocess.run(
-        [
-            exe,
-            *FLAGS,
-            f"--user-data-dir={tmp / 'profile'}",
-            f"--screenshot={out}",
-            "--window-size=1024,768",
-            "--virtual-time-budget=5000",
-            page.resolve().as_uri(),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert out.exists(), r.stderr[-2000:]
+def screenshot(
+    exe: str, page: Path, out: Path, tmp: Path, attempts: int = 4, timeout: float = 45.0
+) -> np.ndarray:
+    """Headless Chromium's screenshot of ``page``.
+
+    Headless Chromium now and then hangs (seen in CI: no output for 120 s, where a
+    screenshot normally takes 3–12 s); a hung attempt is killed with its whole process
+    group (no orphaned renderer left behind) and retried with a fresh profile. What is
+    asserted about the picture does not change.
+    """
+    why = ""
+    for k in range(attempts):
+        proc = subprocess.Popen(
+            [
+                exe,
+                *FLAGS,
+                f"--user-data-dir={tmp / f'profile{k}'}",
+                f"--screenshot={out}",
+                "--window-size=1024,768",
+                "--virtual-time-budget=5000",
+                page.resolve().as_uri(),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+        try:
+            _, err = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            why += f"attempt {k + 1}: no screenshot after {timeout:.0f} s\n"
+            continue
+        if out.exists():
+            break
+        why += f"attempt {k + 1}: exit {proc.returncode}: {err[-1500:]}\n"
+    assert out.exists(), why
     from PIL import Image
 
     return np.asarray(Image.open(out).convert("RGB"), dtype=float)
