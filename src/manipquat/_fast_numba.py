@@ -580,18 +580,7 @@ def joint_accelerations3(buf, eps, body, M, ddq):  # type: ignore[no-untyped-def
 # Kernel of OrientationController.update (measured mode, scalar gains)
 # ---------------------------------------------------------------------------
 
-#: slots of the controller state vector S of :func:`controller_update`
-S_LAM, S_TENSOR, S_OMEGA0, S_T_LAST, S_MIN_TENSOR = 0, 4, 5, 6, 7
-S_TENSOR_PRE, S_OMEGA0_PRE, S_OMEGA0_RATE, S_T, S_PROGRAM, S_EPS, S_OMEGA, S_DT = (
-    8,
-    9,
-    10,
-    11,
-    12,
-    28,
-    31,
-    34,
-)
+#: length of the controller state vector S of :func:`controller_update`
 S_LEN = 35
 
 

@@ -532,20 +532,10 @@ class OrientationController:
         self.__dict__["_y_last_v"] = value
 
     def _update_fast(self, fk: Any, t: Any, lam: Any, omega: Any, dt: Any) -> FloatArray | None:
-        """update() on plain floats; ``None`` when the reference path must handle the call."""
-        if not (
-            type(lam) is np.ndarray
-            and type(omega) is np.ndarray
-            and lam.shape == (4,)
-            and omega.shape == (3,)
-            and lam.dtype == _F64
-            and omega.dtype == _F64
-            and isinstance(t, (float, int))
-            and isinstance(dt, (float, int))
-            and not isinstance(t, bool)
-            and not isinstance(dt, bool)
-        ):
-            return None
+        """update() on plain floats; ``None`` when the reference path must handle the call.
+
+        ``lam``, ``omega`` are float64 arrays (4,), (3,) and t, dt plain numbers (update()).
+        """
         try:
             tf, dtf = float(t), float(dt)
         except OverflowError:  # a huge int: the reference path rejects it
@@ -742,23 +732,13 @@ class OrientationController:
             and type(dt) in _PLAIN_REAL
         ):  # only float64 arrays and plain numbers take the fast paths
             return self._update_reference(t, lam, omega, dt)
-        d = self.__dict__
-        fk = d["_fk"]
-        if fk is None:
-            fk = self._fast_kernel()  # built if the fast path applies now, else None
+        fk = self._fast_kernel()  # None when the reference path must run
         if fk is not None and not fk.compiled:
-            if self._fast_kernel() is not None:  # (its per-call conditions)
-                eps_fast = self._update_fast(fk, t, lam, omega, dt)
-                if eps_fast is not None:
-                    return eps_fast
-        elif (
-            fk is not None
-            and d["_pending"] is None
-            and not d["_was_off"]
-            and not d["_reset_without_omega"]
-            and abs(t) < 1e300  # (float(t) of a huge int would overflow)
-        ):
-            # The compiled kernel (the per-call conditions of _fast_kernel, inlined).
+            eps_fast = self._update_fast(fk, t, lam, omega, dt)
+            if eps_fast is not None:
+                return eps_fast
+        elif fk is not None and abs(t) < 1e300:  # (float(t) of a huge int would overflow)
+            d = self.__dict__
             S = fk.S
             live = d["_live"]
             if not live:  # hand the bookkeeping to the kernel

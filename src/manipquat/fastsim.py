@@ -326,7 +326,6 @@ class CompiledController:
         c = controller
         st = c.state
         self.controller = c
-        self.kernel = kernel
         self.update_dispatch = kernel.controller_update  # any array layout
         self.body = c.frame == "body"
         self.k, self.l = float(c.k), float(c.l)

@@ -320,17 +320,21 @@ def _solve_sym3(
     c22 = m00 * m11 - m01 * m01
     det = m00 * c00 + m01 * c01 + m02 * c02
     if det == 0.0:
-        raise SingularConfigurationError(
-            "joint_accelerations: J Jᵀ + ρ² I is singular (σ_min = 0 with damping 0); "
-            "use damping > 0",
-            measure=0.0,
-            threshold=0.0,
-        )
+        raise _singular_solve_error()
     k = 1.0 / det
     return (
         (c00 * r0 + c01 * r1 + c02 * r2) * k,
         (c01 * r0 + c11 * r1 + c12 * r2) * k,
         (c02 * r0 + c12 * r1 + c22 * r2) * k,
+    )
+
+
+def _singular_solve_error() -> SingularConfigurationError:
+    """The error of a damped / redundant solve whose J Jᵀ + ρ² I is singular."""
+    return SingularConfigurationError(
+        "joint_accelerations: J Jᵀ + ρ² I is singular (σ_min = 0 with damping 0); use damping > 0",
+        measure=0.0,
+        threshold=0.0,
     )
 
 
@@ -1454,12 +1458,7 @@ class Manipulator:
                 measure=0.0,
                 threshold=self._sigma0,
             )
-        raise SingularConfigurationError(
-            "joint_accelerations: J Jᵀ + ρ² I is singular (σ_min = 0 with damping 0); "
-            "use damping > 0",
-            measure=0.0,
-            threshold=0.0,
-        )
+        raise _singular_solve_error()
 
     def joint_accelerations(
         self,
