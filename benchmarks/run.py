@@ -125,8 +125,8 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
     import pinocchio as pin
 
     from manipquat import OrientationController
-    from manipquat.fastsim import FastLoop
-    from manipquat.program import PlaneEulerTurn
+    from manipquat.sim.fast import FastLoop
+    from manipquat.programs import PlaneEulerTurn
 
     m = _robot(name)
     q0 = m.reference_q + 0.1 if name != "wrist" else np.array([0.3, 0.2, -0.4])
@@ -253,8 +253,8 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
 def rtf_benchmarks(name: str, repeats: int) -> dict[str, Any]:
     """Real-time factor of a 10 s run at 1 kHz: simulate_fast, and simulate(sampled) for 1 s."""
     from manipquat import OrientationController, simulate
-    from manipquat.fastsim import simulate_fast
-    from manipquat.program import PlaneEulerTurn
+    from manipquat.sim.fast import simulate_fast
+    from manipquat.programs import PlaneEulerTurn
 
     m = _robot(name)
     q0 = m.reference_q + 0.1 if name != "wrist" else np.array([0.3, 0.2, -0.4])
@@ -300,7 +300,7 @@ def rtf_benchmarks(name: str, repeats: int) -> dict[str, Any]:
 def batch_benchmark(n_bodies: int, steps: int) -> dict[str, Any]:
     """Body-steps per second of BatchEngine.step (RK4 of law (3.3)) at N bodies."""
     from manipquat import quaternion as Q
-    from manipquat.batch import BatchEngine, PlaneEulerTurnBatch
+    from manipquat.sim.batch import BatchEngine, PlaneEulerTurnBatch
 
     rng = np.random.default_rng(1)
     n = n_bodies
@@ -331,7 +331,7 @@ def batch_benchmark(n_bodies: int, steps: int) -> dict[str, Any]:
         "per-body numpy loop body_steps_per_s": 1e6 / nb,
     }
     try:
-        from manipquat.batch import simulate_batch
+        from manipquat.sim.batch import simulate_batch
 
         lam0 = Q.normalize(rng.normal(size=(n, 4)))
         simulate_batch(progs, 4.0, 8.0, lam0, duration=0.01, backend="numba")  # compile/load

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from manipquat import demos
+from manipquat.cli import demos
 
 HERE = Path(__file__).parent
 

@@ -15,7 +15,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from manipquat import demos, viz
+from manipquat import viz
+from manipquat.cli import demos
 
 HERE = Path(__file__).parent
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from manipquat import quaternion as Q
-from manipquat.program import (
+from manipquat.programs import (
     ConstantOrientation,
     PlaneEulerTurn,
     RotationChain,

@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 from cases import programs
 from manipquat import OrientationController, RigidBody, error_response, simulate
 from manipquat import quaternion as Q
-from manipquat.alternatives import (
+from manipquat.control.alternatives import (
     GeometricSO3,
     LogPD,
     QuaternionFeedback,
@@ -32,7 +32,7 @@ from manipquat.exceptions import (
     InvalidValueError,
     ManipQuatError,
 )
-from manipquat.program import ConstantOrientation, precessing_spin
+from manipquat.programs import ConstantOrientation, precessing_spin
 
 WN, ZETA = 2.0, 0.5
 
@@ -315,7 +315,7 @@ def test_simresult_error_is_defined_for_alternative_laws():
     """For a law without |λ|, ω0 states SimResult.mu is the unit error λ⁺∘λ̄° (not NaN)."""
     import manipquat as mq
     from manipquat import quaternion as Q
-    from manipquat.alternatives import QuaternionFeedback
+    from manipquat.control.alternatives import QuaternionFeedback
 
     prog = mq.ConstantOrientation(Q.from_axis_angle([0.0, 0.0, 1.0], 0.3))
     ctrl = QuaternionFeedback.from_frequency(prog, 2.0, 0.7)

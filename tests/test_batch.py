@@ -11,9 +11,9 @@ import pytest
 
 from manipquat import OrientationController, RigidBody, error_response, simulate
 from manipquat import quaternion as Q
-from manipquat.batch import BatchEngine, PlaneEulerTurnBatch, simulate_batch
 from manipquat.exceptions import ConfigError, InvalidGainError, ShapeError
-from manipquat.program import PlaneEulerTurn
+from manipquat.programs import PlaneEulerTurn
+from manipquat.sim.batch import BatchEngine, PlaneEulerTurnBatch, simulate_batch
 
 TOL = 1e-12
 

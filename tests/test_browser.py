@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manipquat import demos, viz
+from manipquat import viz
+from manipquat.cli import demos
 
 pytestmark = pytest.mark.browser
 

@@ -11,8 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from manipquat import cli, demos, plots
-from manipquat.simulate import SimResult
+from manipquat.cli import app as cli
+from manipquat.cli import demos
+from manipquat.sim import SimResult
+from manipquat.viz import plots
 
 DURATION = 0.25  # [s] short runs keep the suite fast
 

@@ -13,9 +13,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from cases import K_QUAT, L_QUAT, LAM0, OMEGA0, K, L, programs
-from manipquat import OrientationController, RigidBody, error_response, laws, simulate
+from manipquat import OrientationController, RigidBody, error_response, simulate
 from manipquat import quaternion as Q
-from manipquat.program import PlaneEulerTurn, precessing_spin
+from manipquat.paper import laws
+from manipquat.programs import PlaneEulerTurn, precessing_spin
 
 T_END = 10.0
 

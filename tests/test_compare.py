@@ -10,7 +10,7 @@ import pytest
 
 from manipquat import error_response
 from manipquat import quaternion as Q
-from manipquat.compare import (
+from manipquat.cli.compare import (
     LAWS,
     MAIN_LAWS,
     PEAK_REFERENCE,

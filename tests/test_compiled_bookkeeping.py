@@ -11,9 +11,9 @@ import pytest
 
 from cases import LAM0, OMEGA0, K, L, programs
 from manipquat import quaternion as Q
-from manipquat.controller import OrientationController
+from manipquat.control.controller import OrientationController
 from manipquat.exceptions import ConfigError
-from manipquat.program import ConstantOrientation, PlaneEulerTurn, precessing_spin
+from manipquat.programs import ConstantOrientation, PlaneEulerTurn, precessing_spin
 
 pytest.importorskip("numba")
 

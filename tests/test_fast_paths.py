@@ -19,9 +19,9 @@ import pytest
 from manipquat import Manipulator, OrientationController, RigidBody, simulate
 from manipquat import quaternion as Q
 from manipquat.exceptions import ConfigError, SingularityWarning
-from manipquat.fastsim import FastController, FastLoop, simulate_fast
-from manipquat.manipulator import _sym_of
-from manipquat.program import ConstantOrientation, PlaneEulerTurn, precessing_spin
+from manipquat.programs import ConstantOrientation, PlaneEulerTurn, precessing_spin
+from manipquat.robot.manipulator import _sym_of
+from manipquat.sim.fast import FastController, FastLoop, simulate_fast
 
 TOL = 1e-12
 FIELDS = (
@@ -322,7 +322,7 @@ def test_simulate_engine_fast_equals_reference():
     """simulate(engine="fast") = simulate(mode="sampled") on the wrist to 1e-12; misuse is a
     ConfigError."""
     from manipquat import simulate
-    from manipquat.demos import build_scenario
+    from manipquat.cli.demos import build_scenario
     from manipquat.exceptions import ConfigError
 
     runs = {}

@@ -29,8 +29,8 @@ from manipquat import (
 )
 from manipquat import quaternion as Q
 from manipquat.exceptions import ManipQuatError
-from manipquat.program import ProgramState, RotationChain, Sinusoid
-from manipquat.sensors import Fault, MeasurementGate, SensorModel
+from manipquat.programs import ProgramState, RotationChain, Sinusoid
+from manipquat.sim.sensors import Fault, MeasurementGate, SensorModel
 
 FUZZ = settings(
     max_examples=12,

@@ -29,7 +29,7 @@ from manipquat.exceptions import (
     SingularityWarning,
     UnknownRobotError,
 )
-from manipquat.manipulator import (
+from manipquat.robot.manipulator import (
     EXAMPLE_ROBOTS,
     EndLinkState,
     Manipulator,

@@ -10,10 +10,10 @@ import pytest
 
 import manipquat as mq
 from manipquat import quaternion as Q
-from manipquat.demos import build_scenario
+from manipquat.cli.demos import build_scenario
 from manipquat.exceptions import SingularityWarning
-from manipquat.program import RotationChain
-from manipquat.response import settling_time
+from manipquat.paper.response import settling_time
+from manipquat.programs import RotationChain
 
 
 @pytest.mark.parametrize("frame", ["body", "inertial"])
@@ -135,7 +135,7 @@ def test_joint_limit_warning_is_issued_once_per_run():
 
 def test_demo_summary_labels_the_error_angle_settling_time():
     """The demo's settling rows say they are the error-angle 2 % time (not settling_time's)."""
-    from manipquat.demos import format_summary, run_demo
+    from manipquat.cli.demos import format_summary, run_demo
 
     run, s, _ = run_demo("rigid-body", "hold", duration=2.0, dt=1e-2)
     text = format_summary("rigid-body", run, s)

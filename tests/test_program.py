@@ -11,7 +11,7 @@ from cases import programs
 from manipquat import ProgramState
 from manipquat import quaternion as Q
 from manipquat.exceptions import InvalidQuaternionError, InvalidTimeError, InvalidValueError
-from manipquat.program import Linear, PlaneEulerTurn, RotationChain, Sinusoid
+from manipquat.programs import Linear, PlaneEulerTurn, RotationChain, Sinusoid
 
 
 @pytest.mark.parametrize("name", list(programs()))

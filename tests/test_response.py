@@ -15,7 +15,6 @@ import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from manipquat import response as rs
 from manipquat.exceptions import (
     InvalidGainError,
     InvalidQuaternionError,
@@ -24,6 +23,7 @@ from manipquat.exceptions import (
     ManipQuatError,
     ShapeError,
 )
+from manipquat.paper import response as rs
 
 ONE = np.array([1.0, 0.0, 0.0, 0.0])
 

@@ -36,8 +36,8 @@ from manipquat.exceptions import (
     RobotModelError,
     ShapeError,
 )
-from manipquat.program import RotationChain, Sinusoid
-from manipquat.sensors import ActuatorModel, BadMeasurementError, MeasurementGate
+from manipquat.programs import RotationChain, Sinusoid
+from manipquat.sim.sensors import ActuatorModel, BadMeasurementError, MeasurementGate
 
 URDF = Path(str(importlib.resources.files("manipquat") / "data" / "wrist3r.urdf"))
 
@@ -335,7 +335,7 @@ def test_simulate_arguments_are_validated():
 def test_gyro_sensor_needs_a_strapdown_controller(mode):
     """sensor='gyro' with a measured-mode controller raises ConfigError up front naming the
     mode and the fix; with mode='strapdown' (what build_scenario makes for the gyro) it runs."""
-    from manipquat.demos import build_scenario, run_demo
+    from manipquat.cli.demos import build_scenario, run_demo
 
     prog = programs()["precessing_spin"]
     kw = dict(duration=0.2, dt=1e-3, mode=mode, sensor="gyro")

@@ -21,7 +21,7 @@ from manipquat import (
 )
 from manipquat import quaternion as Q
 from manipquat.exceptions import InvalidValueError
-from manipquat.program import Linear, RotationChain, Sinusoid
+from manipquat.programs import Linear, RotationChain, Sinusoid
 
 TARGET = Q.from_axis_angle([0.0, 0.0, 1.0], 0.3)
 #: A program spinning at 2 rad/s about z: from rest, a body limited to 0.5 rad/s² falls

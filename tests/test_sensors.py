@@ -15,8 +15,8 @@ from cases import LAM0, OMEGA0, K, L, programs
 from manipquat import ConstantOrientation, Manipulator, OrientationController, RigidBody, simulate
 from manipquat import quaternion as Q
 from manipquat.exceptions import ConfigError, ManipQuatError
-from manipquat.program import RotationChain, Sinusoid
-from manipquat.sensors import (
+from manipquat.programs import RotationChain, Sinusoid
+from manipquat.sim.sensors import (
     ActuatorModel,
     BadMeasurementError,
     Disturbance,

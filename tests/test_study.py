@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from manipquat.exceptions import ConfigError
-from manipquat.study import COLUMNS, StudySpec, main, run_chunk, run_study
+from manipquat.sim.study import COLUMNS, StudySpec, main, run_chunk, run_study
 
 SMALL = StudySpec(
     k=(3.0, 6.0),

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from manipquat import tracking as tr
 from manipquat.exceptions import InvalidQuaternionError, InvalidValueError, ManipQuatError
+from manipquat.paper import tracking as tr
 
 # ---------------------------------------------------------------------------
 # Independent reference algebra

@@ -16,8 +16,9 @@ import time
 import numpy as np
 import pytest
 
-from manipquat import demos, viz
 from manipquat import quaternion as quat
+from manipquat import viz
+from manipquat.cli import demos
 
 umsgpack = pytest.importorskip("umsgpack")
 
@@ -87,7 +88,7 @@ def test_html_export_is_standalone_and_autoplays(tmp_path):
 def test_meshcat_is_not_imported_by_the_package():
     """Importing manipquat, manipquat.viz and manipquat.plots imports neither meshcat nor matplotlib."""
     code = (
-        "import sys, manipquat, manipquat.viz, manipquat.plots, manipquat.cli; "
+        "import sys, manipquat, manipquat.viz, manipquat.viz.plots, manipquat.cli; "
         "print('meshcat' in sys.modules, 'matplotlib' in sys.modules)"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from . import _validate as v
-from ._validate import FloatArray
-from .exceptions import InvalidJointStateError, ShapeError, SingularConfigurationError
+from .. import _validate as v
+from .._validate import FloatArray
+from ..exceptions import InvalidJointStateError, ShapeError, SingularConfigurationError
 
 __all__ = [
     "SINGULAR_TOL",

@@ -44,10 +44,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from . import _validate as v
-from ._validate import FloatArray
-from .exceptions import ShapeError
-from .quaternion import _conj, _inv, _mul, _pure
+from .. import _validate as v
+from .._validate import FloatArray
+from ..exceptions import ShapeError
+from ..quaternion import _conj, _inv, _mul, _pure
 
 __all__ = [
     "body_to_inertial",

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import ConfigError, VisualizationError
+from ..exceptions import ConfigError, VisualizationError
 
 __all__ = ["DEFAULT_SIZE", "figure", "plot_run"]
 

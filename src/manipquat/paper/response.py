@@ -34,11 +34,11 @@ from typing import Any, TypeAlias
 
 import numpy as np
 
-from . import _validate as v
+from .. import _validate as v
+from .._validate import FloatArray
+from ..exceptions import InvalidGainError, InvalidTimeError, InvalidValueError, ShapeError
+from ..quaternion import _check_unit, _mul, _norm2
 from . import tracking
-from ._validate import FloatArray
-from .exceptions import InvalidGainError, InvalidTimeError, InvalidValueError, ShapeError
-from .quaternion import _check_unit, _mul, _norm2
 
 __all__ = [
     "ErrorResponse",

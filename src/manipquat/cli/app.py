@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from .exceptions import ConfigError, ManipQuatError
+from ..exceptions import ConfigError, ManipQuatError
 
 __all__ = ["main"]
 
@@ -40,8 +40,11 @@ examples:
 #: Sub-commands implemented by a library module's own ``main(argv) -> int``:
 #: name -> (module, one-line help).
 _DELEGATED: dict[str, tuple[str, str]] = {
-    "compare": ("manipquat.compare", "benchmark Chelnokov's law against the usual laws"),
-    "study": ("manipquat.study", "gain study over (k, l), errors and seeds (batch engine, Dask)"),
+    "compare": ("manipquat.cli.compare", "benchmark Chelnokov's law against the usual laws"),
+    "study": (
+        "manipquat.sim.study",
+        "gain study over (k, l), errors and seeds (batch engine, Dask)",
+    ),
     "bench": ("benchmarks.run", "run the speed benchmarks (from a source checkout)"),
 }
 
@@ -178,11 +181,11 @@ def _run_and_report(
     if outputs.get("npz") is not None:
         written.append(("run", run.save(outputs["npz"])))  # type: ignore[arg-type]
     if outputs.get("html") is not None:
-        from . import viz
+        from .. import viz
 
         written.append(("HTML replay", viz.export_html(run, plant, outputs["html"])))  # type: ignore[arg-type]
     if outputs.get("plot") is not None:
-        from . import plots
+        from ..viz import plots
 
         written.append(("plot", plots.plot_run(run, outputs["plot"])))  # type: ignore[arg-type]
     for what, p in written:
@@ -193,7 +196,7 @@ def _run_and_report(
 
 
 def _live(run: Any, plant: Any) -> None:
-    from . import viz
+    from .. import viz
 
     with viz.MeshcatServer() as srv:
         scene = viz.Scene(srv.visualizer(), plant)
@@ -212,7 +215,7 @@ def _live(run: Any, plant: Any) -> None:
 
 
 def _cmd_demo(a: argparse.Namespace) -> int:
-    from . import viz
+    from .. import viz
 
     want_live = not a.no_browser and viz.display_available()
     outputs = {"npz": _output(a.out), "html": _output(a.html), "plot": _output(a.plot)}
@@ -357,8 +360,8 @@ def _cmd_check(a: argparse.Namespace) -> int:
 
 
 def _cmd_plot(a: argparse.Namespace) -> int:
-    from . import plots
-    from .simulate import SimResult
+    from ..sim.simulate import SimResult
+    from ..viz import plots
 
     src = Path(a.run)
     if not src.is_file():
@@ -385,7 +388,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog=_EXAMPLES,
         formatter_class=fmt,
     )
-    from ._version import __version__
+    from .._version import __version__
 
     p.add_argument("--version", action="version", version=f"manipquat {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

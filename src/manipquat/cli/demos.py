@@ -15,11 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from . import quaternion as quat
-from .controller import OrientationController
-from .exceptions import ConfigError
-from .program import PlaneEulerTurn, ProgramMotion, precessing_spin
-from .simulate import RigidBody, SimResult, simulate
+from .. import quaternion as quat
+from ..control.controller import OrientationController
+from ..exceptions import ConfigError
+from ..programs.motions import PlaneEulerTurn, ProgramMotion, precessing_spin
+from ..sim.simulate import RigidBody, SimResult, simulate
 
 __all__ = [
     "PROGRAMS",
@@ -63,7 +63,7 @@ _Q_START: dict[str, list[float]] = {
 def _make_plant(robot: str) -> Any:
     if robot == "rigid-body":
         return RigidBody()
-    from .manipulator import Manipulator
+    from ..robot.manipulator import Manipulator
 
     if robot == "wrist":
         return Manipulator.wrist()
@@ -290,8 +290,8 @@ def check_wrist(samples: int = 200, seed: int = 0, tol: float = 1e-9) -> list[Ch
     Returns:
         One :class:`CheckRow` per quantity (λ up to sign, ω, J, J̇q̇, q̈ from ε).
     """
-    from . import wrist
-    from .manipulator import Manipulator
+    from ..paper import wrist
+    from ..robot.manipulator import Manipulator
 
     if int(samples) < 1:
         raise ConfigError(f"samples: expected a count >= 1, got {samples}")

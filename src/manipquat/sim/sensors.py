@@ -35,10 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from . import _validate as v
-from . import quaternion as quat
-from ._validate import FloatArray
-from .exceptions import BadMeasurementError, ConfigError
+from .. import _validate as v
+from .. import quaternion as quat
+from .._validate import FloatArray
+from ..control.gate import MeasurementGate
+from ..exceptions import BadMeasurementError, ConfigError
 
 __all__ = [
     "ActuatorModel",
@@ -137,87 +138,6 @@ class Fault:
         """Whether a tick at time t [s] falls in [t_start, t_start + duration) (1e-9 s slack)."""
         tol = 1e-9 * max(1.0, abs(t))
         return self.t_start - tol <= t < self.t_start + self.duration - tol
-
-
-@dataclass(frozen=True)
-class MeasurementGate:
-    """Rejects measurements that are non-finite or jump beyond a physical bound.
-
-    A sample is compared with the prediction (the last good state propagated
-    over the sample interval): it is rejected if any value is non-finite, if
-    the attitude differs from the predicted one by more than
-    ``max_attitude_jump`` [rad] (after absorbing a sign flip of λ⁺), or if the
-    rate differs by more than ``max_rate_jump`` [rad/s]. A rejected sample is
-    replaced by the prediction. ``max_consecutive`` rejections in a row raise
-    :class:`BadMeasurementError` (the prediction drifts without measurements).
-
-    Args:
-        max_attitude_jump: [rad], in (0, π]; ``math.pi`` disables the check.
-        max_rate_jump: [rad/s], > 0; ``math.inf`` disables the check.
-        max_consecutive: >= 1 rejections in a row before raising.
-    """
-
-    max_attitude_jump: float = 0.5
-    max_rate_jump: float = 20.0
-    max_consecutive: int = 100
-
-    def __post_init__(self) -> None:
-        a = v.finite_float(self.max_attitude_jump, "max_attitude_jump", ConfigError)
-        if not 0.0 < a <= math.pi:
-            raise ConfigError(f"max_attitude_jump: expected a value in (0, π] [rad], got {a}")
-        r = float(self.max_rate_jump) if not isinstance(self.max_rate_jump, (str, bytes)) else -1
-        if not r > 0.0 or math.isnan(r):
-            raise ConfigError(
-                f"max_rate_jump: expected a value > 0 [rad/s] (inf disables), got "
-                f"{self.max_rate_jump!r}"
-            )
-        n = self.max_consecutive
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ConfigError(f"max_consecutive: expected an integer >= 1, got {n!r}")
-        object.__setattr__(self, "max_attitude_jump", a)
-        object.__setattr__(self, "max_rate_jump", r)
-
-    def check(
-        self,
-        lam: FloatArray | None,
-        omega: FloatArray,
-        lam_pred: FloatArray | None,
-        omega_pred: FloatArray | None,
-    ) -> tuple[bool, FloatArray | None, str]:
-        """Screen one sample.
-
-        Args:
-            lam: measured λ⁺ (4,) (any norm, any sign), or ``None`` if not measured.
-            omega: measured rate (3,) [rad/s].
-            lam_pred: predicted unit λ⁺ (4,) or ``None`` (no prediction yet).
-            omega_pred: predicted rate (3,) [rad/s] or ``None``.
-
-        Returns:
-            (ok, λ⁺ normalized and sign-continuous with the prediction (or ``None``), reason).
-        """
-        if not np.isfinite(omega).all():
-            return False, None, "non-finite rate"
-        lam_u = None
-        if lam is not None:
-            if not np.isfinite(lam).all():
-                return False, None, "non-finite quaternion"
-            w, x, y, z = lam.tolist()
-            n2 = w * w + x * x + y * y + z * z
-            if not 1e-200 < n2 < 1e300:
-                return False, None, "zero or huge quaternion"
-            lam_u = lam / math.sqrt(n2)
-            if lam_pred is not None:
-                d = float(lam_u @ lam_pred)
-                if d < 0.0:
-                    lam_u = -lam_u
-                    d = -d
-                if 2.0 * math.acos(min(1.0, d)) > self.max_attitude_jump:
-                    return False, None, "attitude jump"
-        if omega_pred is not None:
-            dw = omega - omega_pred
-            if math.hypot(*dw.tolist()) > self.max_rate_jump:  # no overflow warning
-                return False, None, "rate jump"
-        return True, lam_u, ""
 
 
 @dataclass(frozen=True)

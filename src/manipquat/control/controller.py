@@ -35,10 +35,11 @@ from typing import Any, Literal
 
 import numpy as np
 
-from . import _validate as v
-from . import quaternion as quat
-from ._validate import FloatArray
-from .exceptions import (
+from .. import _validate as v
+from .. import quaternion as quat
+from .._validate import FloatArray
+from ..exceptions import (
+    BadMeasurementError,
     ConfigError,
     InvalidQuaternionError,
     InvalidTimeError,
@@ -46,10 +47,11 @@ from .exceptions import (
     ManipQuatError,
     ShapeError,
 )
-from .laws import Gain, LawOutput, _body_frame, _inertial_frame
-from .program import ProgramMotion, ProgramState
-from .response import error_response, validate_gains
-from .sensors import BadMeasurementError, MeasurementGate
+from ..paper.laws import Gain, LawOutput, _body_frame, _inertial_frame
+from ..paper.response import error_response, validate_gains
+from ..programs.motions import ProgramMotion, ProgramState
+from .engine import DT_MAX, OMEGA_MAX, CompiledController, FastController
+from .gate import MeasurementGate
 
 __all__ = [
     "ControllerHealth",
@@ -61,11 +63,6 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-#: Largest accepted |ω| of a measurement [rad/s] (far above any manipulator or
-#: spacecraft; larger values are sensor faults and would overflow the law).
-OMEGA_MAX = 1e4
-#: Largest accepted update step dt [s] (a controller period above 1 s is a unit error).
-DT_MAX = 1.0
 
 
 def _check_omega_bound(om: FloatArray, name: str = "omega") -> None:
@@ -351,7 +348,7 @@ class OrientationController:
         self._compiled = False  # whether update() may use the compiled kernel (numba)
         if fast and backend != "python":
             try:
-                importlib.import_module("manipquat._fast_numba")
+                importlib.import_module("manipquat.kernels.fast")
                 self._compiled = True
             except ImportError:
                 if backend == "numba":
@@ -470,10 +467,9 @@ class OrientationController:
         ):
             return None
         if self._fk is None:
-            from .fastsim import CompiledController, FastController  # lazy: imports us
 
             if self._compiled and CompiledController.native(self.program):
-                kernel = importlib.import_module("manipquat._fast_numba")
+                kernel = importlib.import_module("manipquat.kernels.fast")
                 self._fk = CompiledController(self, kernel)
             else:
                 self._fk = FastController(self)

@@ -33,10 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from . import quaternion as quat
-from ._validate import FloatArray
+from .. import quaternion as quat
+from .._validate import FloatArray
+from ..exceptions import ConfigError
 from .batch import PlaneEulerTurnBatch, simulate_batch
-from .exceptions import ConfigError
 
 __all__ = [
     "COLUMNS",

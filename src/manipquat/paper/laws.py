@@ -28,11 +28,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from . import _validate as v
-from . import quaternion as quat
-from ._validate import FloatArray
-from .exceptions import InvalidQuaternionError, InvalidValueError
-from .program import ProgramState
+from .. import _validate as v
+from .. import quaternion as quat
+from .._validate import FloatArray
+from ..exceptions import InvalidQuaternionError, InvalidValueError
+from ..programs.motions import ProgramState
 from .response import validate_gains
 
 __all__ = ["Gain", "LawOutput", "body_frame", "inertial_frame"]

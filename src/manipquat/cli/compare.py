@@ -50,14 +50,14 @@ from typing import Any, Literal
 
 import numpy as np
 
-from . import quaternion as quat
-from ._validate import FloatArray
-from .alternatives import GeometricSO3, LogPD, QuaternionFeedback
-from .controller import OrientationController
-from .exceptions import ConfigError
-from .program import PlaneEulerTurn, ProgramMotion, RotationChain, Sinusoid
-from .response import gains_from_frequency
-from .simulate import RigidBody, SimResult, simulate
+from .. import quaternion as quat
+from .._validate import FloatArray
+from ..control.alternatives import GeometricSO3, LogPD, QuaternionFeedback
+from ..control.controller import OrientationController
+from ..exceptions import ConfigError
+from ..paper.response import gains_from_frequency
+from ..programs.motions import PlaneEulerTurn, ProgramMotion, RotationChain, Sinusoid
+from ..sim.simulate import RigidBody, SimResult, simulate
 
 __all__ = [
     "CASES_FULL",
@@ -401,7 +401,7 @@ def setup(case: Case, cfg: HarnessConfig | None = None) -> Setup:
     c = HarnessConfig() if cfg is None else cfg
     wrist = case.plant == "wrist"
     if wrist:
-        from .manipulator import Manipulator
+        from ..robot.manipulator import Manipulator
 
         plant: Any = Manipulator.wrist(accel_limit=c.accel_limit_wrist if case.limits else None)
         q0 = np.array(c.q0_wrist, dtype=float)
@@ -638,7 +638,7 @@ def run_case(
     """Run ``law`` on ``case``: :func:`setup` first (law-blind), then the controller."""
     import warnings
 
-    from .exceptions import ManipQuatWarning
+    from ..exceptions import ManipQuatWarning
 
     c = HarnessConfig() if cfg is None else cfg
     wn = c.omega_n if omega_n is None else float(omega_n)

@@ -71,10 +71,10 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
-from . import _validate as v
-from . import quaternion as quat
-from ._validate import FloatArray
-from .exceptions import (
+from .. import _validate as v
+from .. import quaternion as quat
+from .._validate import FloatArray
+from ..exceptions import (
     ConfigError,
     FrameNotFoundError,
     InvalidGainError,
@@ -372,7 +372,7 @@ def _sym_of(jb: FloatArray) -> tuple[float, float, float, float, float, float, f
 def _kernels(required: bool) -> Any:
     """The compiled kernels (:mod:`manipquat._fast_numba`), or None without numba."""
     try:
-        return importlib.import_module("manipquat._fast_numba")
+        return importlib.import_module("manipquat.kernels.fast")
     except ImportError:
         if required:
             raise ConfigError("backend='numba' needs numba (pip install manipquat[fast])") from None

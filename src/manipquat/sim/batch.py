@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from . import _validate as v
-from . import quaternion as quat
-from ._validate import FloatArray
-from .exceptions import ConfigError, InvalidGainError, ShapeError
-from .program import PlaneEulerTurn
+from .. import _validate as v
+from .. import quaternion as quat
+from .._validate import FloatArray
+from ..exceptions import ConfigError, InvalidGainError, ShapeError
+from ..programs.motions import PlaneEulerTurn
 
 __all__ = ["BatchEngine", "BatchResult", "PlaneEulerTurnBatch", "simulate_batch"]
 
@@ -516,7 +516,7 @@ def simulate_batch(
     kernel: Any = None
     if backend != "numpy" and record_every is None:
         try:
-            kernel = importlib.import_module("manipquat._batch_numba")
+            kernel = importlib.import_module("manipquat.kernels.batch")
         except ImportError:
             if backend == "numba":
                 raise ConfigError("backend='numba' needs numba (pip install numba)") from None

@@ -45,11 +45,11 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from . import _validate as v
-from . import quaternion as quat
-from ._validate import FloatArray
-from .exceptions import ConfigError, InvalidTimeError, InvalidValueError
-from .program import ProgramMotion, ProgramState
+from .. import _validate as v
+from .. import quaternion as quat
+from .._validate import FloatArray
+from ..exceptions import ConfigError, InvalidTimeError, InvalidValueError
+from ..programs.motions import ProgramMotion, ProgramState
 
 __all__ = [
     "GeometricSO3",

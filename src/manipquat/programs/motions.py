@@ -28,10 +28,10 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import _validate as v
-from . import quaternion as quat
-from ._validate import FloatArray
-from .exceptions import InvalidTimeError, InvalidValueError, ManipQuatError
+from .. import _validate as v
+from .. import quaternion as quat
+from .._validate import FloatArray
+from ..exceptions import InvalidTimeError, InvalidValueError, ManipQuatError
 
 __all__ = [
     "AngleProfile",

@@ -1,0 +1,7 @@
+"""``python -m manipquat.cli``: the ``manipquat`` command."""
+
+import sys
+
+from .app import main
+
+sys.exit(main())
