@@ -348,7 +348,7 @@ class OrientationController:
         self._compiled = False  # whether update() may use the compiled kernel (numba)
         if fast and backend != "python":
             try:
-                importlib.import_module("manipquat.kernels.fast")
+                importlib.import_module("manipquat.kernels.api")
                 self._compiled = True
             except ImportError:
                 if backend == "numba":
@@ -469,7 +469,7 @@ class OrientationController:
         if self._fk is None:
 
             if self._compiled and CompiledController.native(self.program):
-                kernel = importlib.import_module("manipquat.kernels.fast")
+                kernel = importlib.import_module("manipquat.kernels.api")
                 self._fk = CompiledController(self, kernel)
             else:
                 self._fk = FastController(self)

@@ -372,7 +372,7 @@ def _sym_of(jb: FloatArray) -> tuple[float, float, float, float, float, float, f
 def _kernels(required: bool) -> Any:
     """The compiled kernels (:mod:`manipquat._fast_numba`), or None without numba."""
     try:
-        return importlib.import_module("manipquat.kernels.fast")
+        return importlib.import_module("manipquat.kernels.api")
     except ImportError:
         if required:
             raise ConfigError("backend='numba' needs numba (pip install manipquat[fast])") from None

@@ -78,7 +78,7 @@ class FastLoop:
             raise ConfigError(f"backend: expected 'auto', 'python' or 'numba', got {backend!r}")
         if backend != "python" and native:
             try:
-                self.kernel = importlib.import_module("manipquat.kernels.fast")
+                self.kernel = importlib.import_module("manipquat.kernels.api")
             except ImportError:
                 if backend == "numba":
                     raise ConfigError("backend='numba' needs numba (pip install numba)") from None
@@ -209,7 +209,7 @@ def simulate_fast(
     native = type(controller.program) in (PlaneEulerTurn, ConstantOrientation)
     if backend != "python" and not rigid and native:
         try:
-            kernel = importlib.import_module("manipquat.kernels.fast")
+            kernel = importlib.import_module("manipquat.kernels.api")
         except ImportError:
             if backend == "numba":
                 raise ConfigError("backend='numba' needs numba (pip install numba)") from None
