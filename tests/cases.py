@@ -16,7 +16,7 @@ from manipquat.programs import (
     precessing_spin,
 )
 
-#: k = 4, l = 8: ζ = 0.5, ω_n = 2 rad/s (EQUATIONS.md §3).
+#: k = 4, l = 8: ζ = 0.5, ω_n = 2 rad/s (docs/equations.md §3).
 K, L = 4.0, 8.0
 
 #: Stable quaternion gains (checked by validate_gains in the tests that use them).
@@ -26,7 +26,7 @@ L_QUAT = np.array([8.0, 1.0, 0.5, -0.5])
 #: Start orientation of most runs: 63° about a tilted axis.
 LAM0 = Q.from_axis_angle(np.array([1.0, -1.0, 0.5]), np.deg2rad(63.0))
 
-#: Initial body-rate error [rad/s] (EQUATIONS.md §3 uses (0.3, −0.5, 0.2)).
+#: Initial body-rate error [rad/s] (docs/equations.md §3 uses (0.3, −0.5, 0.2)).
 OMEGA0 = np.array([0.3, -0.5, 0.2])
 
 
@@ -35,7 +35,7 @@ def programs() -> dict[str, object]:
     return {
         "euler_turn": PlaneEulerTurn.about_axis([0.2, 0.3, 1.0], 2.0, 3.0, t0=0.5),
         "precessing_spin": precessing_spin(1.3, 0.7, 0.6, tilt_axis=[1.0, 1.0, 0.0]),
-        # EQUATIONS.md §3: exp(a θ1/2)∘exp(b θ2/2), θ1 = 0.8t + 0.5 sin 0.7t, θ2 = 0.4 sin(1.3t + 0.2)
+        # docs/equations.md §3: exp(a θ1/2)∘exp(b θ2/2), θ1 = 0.8t + 0.5 sin 0.7t, θ2 = 0.4 sin(1.3t + 0.2)
         "paper_chain": RotationChain(
             [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
             [Sinusoid(0.5, 0.7, rate=0.8), Sinusoid(0.4, 1.3, 0.2)],
@@ -44,6 +44,6 @@ def programs() -> dict[str, object]:
     }
 
 
-#: Large-error cases: error angle [deg] about a generic axis (EQUATIONS.md §5).
+#: Large-error cases: error angle [deg] about a generic axis (docs/equations.md §5).
 LARGE_ANGLES_DEG = (179.9, 180.0, 180.1)
 LARGE_AXIS = np.array([0.3, -0.8, 0.52])

@@ -70,7 +70,7 @@ def test_without_the_sign_rule_the_long_way_is_worse():
 
 def test_predicted_sign_rule_with_rate_error():
     """180° error with a 4 rad/s rate error along the error axis pushing it further: the
-    'predicted' rule keeps min|λ| = 0.951, the 'scal' rule falls to 0.363 (EQUATIONS.md §5).
+    'predicted' rule keeps min|λ| = 0.951, the 'scal' rule falls to 0.363 (docs/equations.md §5).
     """
     n = np.array([0.0, 0.0, 1.0])
     lam0 = Q.mul(Q.from_axis_angle(n, math.pi), TARGET)

@@ -12,7 +12,7 @@ q_e = λ̄°∘λ⁺ the error quaternion (its vector part has the same projecti
 on X and Z), R_e = R(q_e) = R_dᵀR, ω_X the measured body rate, ω°_Z, ε°_Z the
 program rate and acceleration on the program frame Z, and
 
-* ω_d = R_eᵀ ω°_Z, the program rate on the actual body axes X (EQUATIONS.md ω°_X);
+* ω_d = R_eᵀ ω°_Z, the program rate on the actual body axes X (ω°_X in docs/equations.md);
 * δω = ω_X − ω_d, the rate error (the paper's Δω_X of (1.18)); 2q_e' = q_e∘δω;
 * ε_ff = R_eᵀ ε°_Z − ω_X × ω_d, the exact feedforward: d/dt ω_d = ε_ff, so
   δω' = ε − ε_ff.

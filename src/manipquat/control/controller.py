@@ -15,7 +15,7 @@ stage times, and the body moving under the commanded ε held constant
 the next measurement then replaces the predicted λ⁺ and ω (measured mode), or
 only ω (strapdown mode).
 
-Sign of the program (EQUATIONS.md §5): λ° and −λ° are the same attitude, but
+Sign of the program (docs/equations.md §5): λ° and −λ° are the same attitude, but
 the error μ0 = λ⁺∘λ̄° and −μ0 lead to different motions of |λ|. At reset the
 controller picks the sign s once and keeps it. Rule ``"predicted"`` (default)
 evaluates min_t |μ(t)| of the closed-form error response for both signs and
@@ -143,7 +143,7 @@ def choose_sign(
     l: Gain,
     rule: str = "predicted",
 ) -> int:
-    """Sign s in {+1, −1} for the program quaternion (EQUATIONS.md §5); see module docs."""
+    """Sign s in {+1, −1} for the program quaternion (docs/equations.md §5); see module docs."""
     d = float(lam @ ps.lam)
     if rule == "scal" or omega is None:
         return 1 if d >= 0.0 else -1
@@ -195,7 +195,7 @@ class ControllerHealth:
             form of (2.2)/(2.3) from the last anchor (reset, recovery, or the end of
             a saturated or held stretch). ≈ 0 while the designed linear error
             dynamics hold; alarm on it.
-        tensor: |λ| now; min_tensor: its minimum since reset (EQUATIONS.md §4.2).
+        tensor: |λ| now; min_tensor: its minimum since reset (docs/equations.md §4.2).
         omega0: ω0 [1/s].
         k_eff: effective damping gain ω0 + k/2 [1/s] (Remark 7; scalar part of k).
         l_eff: effective stiffness gain l/|λ| [1/s²] (Remark 7; scalar part of l).
@@ -273,7 +273,7 @@ class OrientationController:
         gate: the :class:`~manipquat.sensors.MeasurementGate` of the tolerant mode.
         recovery: ``"reset"`` (default) or ``"off"``. When ω0 < −``omega0_limit``,
             |λ| < ``tensor_min`` or the law's output is non-finite (the −ω0²/2 runaway
-            when the plant does not follow, EQUATIONS.md §4–5), the controller
+            when the plant does not follow, docs/equations.md §4–5), the controller
             re-initializes |λ| = 1, ω0 = 0 and the program sign from the current
             error at the next update, which restores the linear error law from that
             instant, and counts it. ``"off"`` raises instead of producing a
@@ -498,7 +498,7 @@ class OrientationController:
             )
 
     _t_last = _Pulled()
-    #: The smallest |λ| at an update since reset (EQUATIONS.md §4.2).
+    #: The smallest |λ| at an update since reset (docs/equations.md §4.2).
     min_tensor = _Pulled()
     _fk_hin = _Pulled()
     _fk_last = _Pulled()

@@ -12,23 +12,38 @@ S_LEN = 35
 
 
 @kernel(inline=True)
-def law_and_hold(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P):  # type: ignore[no-untyped-def]
-    """FastController.update: returns (code, ε, ω0 rate at t); advances S[4:6] = (|λ|, ω0)."""
-    k, l, body = P[0], P[1], P[2] > 0.5
-    ten, w0 = S[4], S[5]
+def omega0_rate(dw2, s0, ten, w0, k, l):  # type: ignore[no-untyped-def]
+    """ω0' = ½(|δω|² − ω0² − k ω0) + (l/|λ|) scal(s) − l: the scalar part of (3.2) and (3.12).
+
+    ``dw2`` = |δω_vX|² (body) or |Δω_vξ|² (inertial), ``s0`` = scal(λ̄⁺∘λ°) (body) or
+    scal(λ°∘λ̄⁺) (inertial), for a unit λ⁺.
+    """
+    return 0.5 * (dw2 - w0 * w0 - k * w0) + (l / ten) * s0 - l
+
+
+@kernel(inline=True)
+def law(a0, a1, a2, a3, w0c, w1c, w2c, ps, ten, w0, k, l, body):  # type: ignore[no-untyped-def]
+    """(ε_v (3), ω0') of the law (3.2)/(3.3) (``body``) or (3.12), scalar gains k, l.
+
+    λ⁺ = (a0, a1, a2, a3) unit and sign-continuous, ω = (w0c, w1c, w2c) in the law's frame,
+    ``ps`` the signed program (16 floats: λ°, ω°_Z, ε°_Z, ω°_ξ, ε°_ξ), |λ| = ``ten``, ω0 = ``w0``:
+
+        body:     ε_vX = ε°_Z − ω_vX × δω_vX − (ω0 + k/2) δω_vX + (l/|λ|) vect(λ̄⁺∘λ°)     (3.3)
+        inertial: ε_vξ = ε°_ξ − Δω_vξ × ω°_ξ − (ω0 + k/2) Δω_vξ + (l/|λ|) vect(λ°∘λ̄⁺)   (3.12)
+
+    and ω0' from :func:`omega0_rate`.
+    """
     L0, L1, L2, L3 = ps[0], ps[1], ps[2], ps[3]
-    lt = l / ten
     if body:
         d0, d1, d2 = w0c - ps[4], w1c - ps[5], w2c - ps[6]
         s0 = a0 * L0 + a1 * L1 + a2 * L2 + a3 * L3
         s1 = a0 * L1 - a1 * L0 - a2 * L3 + a3 * L2
         s2 = a0 * L2 + a1 * L3 - a2 * L0 - a3 * L1
         s3 = a0 * L3 - a1 * L2 + a2 * L1 - a3 * L0
-        c0 = w1c * d2 - w2c * d1
+        c0 = w1c * d2 - w2c * d1  # ω_vX × δω_vX
         c1 = w2c * d0 - w0c * d2
         c2 = w0c * d1 - w1c * d0
         e0b, e1b, e2b = ps[7], ps[8], ps[9]
-        oi = 4
     else:
         x0, x1, x2 = ps[10], ps[11], ps[12]
         d0, d1, d2 = w0c - x0, w1c - x1, w2c - x2
@@ -36,17 +51,33 @@ def law_and_hold(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P):  # type: ignore
         s1 = -L0 * a1 + L1 * a0 - L2 * a3 + L3 * a2
         s2 = -L0 * a2 + L1 * a3 + L2 * a0 - L3 * a1
         s3 = -L0 * a3 - L1 * a2 + L2 * a1 + L3 * a0
-        c0 = d1 * x2 - d2 * x1
+        c0 = d1 * x2 - d2 * x1  # Δω_vξ × ω°_ξ
         c1 = d2 * x0 - d0 * x2
         c2 = d0 * x1 - d1 * x0
         e0b, e1b, e2b = ps[13], ps[14], ps[15]
-        oi = 10
-    dw2 = d0 * d0 + d1 * d1 + d2 * d2
-    r1 = 0.5 * (dw2 - w0 * w0 - k * w0) + lt * s0 - l
+    r = omega0_rate(d0 * d0 + d1 * d1 + d2 * d2, s0, ten, w0, k, l)
+    lt = l / ten
     g = w0 + 0.5 * k
-    e0 = e0b - c0 - g * d0 + lt * s1
-    e1 = e1b - c1 - g * d1 + lt * s2
-    e2 = e2b - c2 - g * d2 + lt * s3
+    return (
+        e0b - c0 - g * d0 + lt * s1,
+        e1b - c1 - g * d1 + lt * s2,
+        e2b - c2 - g * d2 + lt * s3,
+        r,
+    )
+
+
+@kernel(inline=True)
+def law_and_hold(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P):  # type: ignore[no-untyped-def]
+    """Law at t, then one RK4 step of (|λ|, ω0) over the hold: returns (code, ε, ω0' at t).
+
+    Advances S[4:6] = (|λ|, ω0). The predicted loop during the hold: the program at the stage
+    times, the body under the held ε (2λ⁺' = λ⁺∘ω_X, or ω_ξ∘λ⁺; ω' = ε); λ⁺ is not kept
+    (measured mode), so only ω0' is re-evaluated at the stages.
+    """
+    k, l, body = P[0], P[1], P[2] > 0.5
+    ten, w0 = S[4], S[5]
+    e0, e1, e2, r1 = law(a0, a1, a2, a3, w0c, w1c, w2c, ps, ten, w0, k, l, body)
+    oi = 4 if body else 10
     if not math.isfinite(e0 + e1 + e2 + r1):
         return 1, 0.0, 0.0, 0.0, 0.0
     cc = 0.5 * h
@@ -81,7 +112,7 @@ def law_and_hold(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P):  # type: ignore
         sc = (x0 * M0 + x1 * M1 + x2 * M2 + x3 * M3) / math.sqrt(
             x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3
         )
-        kw = 0.5 * (um - wn * wn - k * wn) + (l / tn) * sc - l
+        kw = omega0_rate(um, sc, tn, wn, k, l)
         kt = 0.5 * wn * tn
         if body:
             q0, q1, q2, q3 = (
@@ -109,7 +140,7 @@ def law_and_hold(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P):  # type: ignore
     sc = (x0 * pe[0] + x1 * pe[1] + x2 * pe[2] + x3 * pe[3]) / math.sqrt(
         x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3
     )
-    kw4 = 0.5 * (u0 * u0 + u1 * u1 + u2 * u2 - wn * wn - k * wn) + (l / tn) * sc - l
+    kw4 = omega0_rate(u0 * u0 + u1 * u1 + u2 * u2, sc, tn, wn, k, l)
     kt4 = 0.5 * wn * tn
     h6 = h / 6.0
     ten_n = ten + h6 * (kt1 + 2.0 * kt2 + 2.0 * kt3 + kt4)

@@ -1,7 +1,7 @@
 """Closed-form response of the standard error equations (2.2), (2.3), and gain helpers.
 
 With the correction laws of §2 the orientation error obeys one of the linear
-standard forms (EQUATIONS.md §1)::
+standard forms (docs/equations.md §1)::
 
     (2.2)  2 μ''  + k ∘ μ'   + l ∘ (μ − 1)   = 0    body law, error μ = λ∘λ̄°
     (2.3)  2 μ*'' + μ*' ∘ k* + (μ* − 1) ∘ l* = 0    inertial law, error μ* = λ̄°∘λ
@@ -402,7 +402,7 @@ def error_response(
 ) -> ErrorResponse:
     """Exact solution of the standard error equation (2.2) or (2.3).
 
-    Scalar k, l: closed form μ(t) = 1 + (μ0 − 1) f(t) + μ0' g(t) (EQUATIONS.md §1),
+    Scalar k, l: closed form μ(t) = 1 + (μ0 − 1) f(t) + μ0' g(t) (docs/equations.md §1),
     accurate to ~1e-15 (absolute, for |μ0 − 1|, |μ0'| of order 1) in every damping
     regime, including exactly and nearly critical damping (power series of f, g
     in ω_d² t² there).
@@ -462,7 +462,7 @@ def initial_error(
     """Initial data (μ0, μ0') of the closed form at the controller start t0.
 
     The controller starts with |λ|(t0) = 1 and ω0(t0) = 0, i.e. λ(t0) = λ+(t0)
-    (EQUATIONS.md §1, "closed form", and §6 item 4), so ``lam`` is normalized here.
+    (docs/equations.md §1, "closed form", and §6 item 4), so ``lam`` is normalized here.
 
     frame="body" (law (2.14), equation (2.2), use side="left"):
         μ0 = λ+(0)∘λ̄°(0) (1.3),  μ0' = ½ λ+(0)∘(ω_vX(0) − ω°_Z(0))∘λ̄°(0) (1.13).

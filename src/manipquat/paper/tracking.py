@@ -2,7 +2,7 @@
 
 All functions are pure numpy, broadcast over leading dimensions and take
 quaternions as ``(..., 4)`` arrays, scalar first (w, x, y, z), Hamilton
-product. See ``docs/equations.md`` and ``EQUATIONS.md`` §0-§1 for the
+product. See ``docs/equations.md`` for the
 conventions; the notation maps to code names as follows.
 
 =================  ==========================================  ===============================

@@ -13,7 +13,7 @@ Frames: ``_body`` quantities are projections on the end-link axes X (Pinocchio
 * (3.8)  ω_X = J_X(q) q̇,  (3.9)  ω_ξ = J_ξ(q) q̇.
 * ε = d/dt ω = J q̈ + d(q, q̇), with the drift d the velocity-product terms.
 * (3.10), (3.11): q̈ from ε_X or ε_ξ; γ'' of (3.10) as CORRECTED in
-  ``EQUATIONS.md`` (the OCR text prints ``cos γ`` where ``cos β`` belongs).
+  ``docs/equations.md`` (the OCR text prints ``cos γ`` where ``cos β`` belongs).
 * Remark 6 (and its base-frame analogue): q̇ from ω_X or ω_ξ.
 
 ``det J_X = det J_ξ = cos β``: the inverse formulas divide by cos β and raise
@@ -338,7 +338,7 @@ def ddq_from_eps_body(q: Any, dq: Any, eps: Any) -> FloatArray:
     e1, e2, e3 = e[..., 0], e[..., 1], e[..., 2]
     dda = (e1 * cg - e2 * sg - db * dg + da * db * sb) / cb
     ddb = e1 * sg + e2 * cg + da * dg * cb
-    ddg = e3 - dda * sb - da * db * cb  # (3.10) γ'', corrected (EQUATIONS.md, typo #1)
+    ddg = e3 - dda * sb - da * db * cb  # (3.10) γ'', corrected (docs/equations.md, OCR corrections)
     return np.stack(np.broadcast_arrays(dda, ddb, ddg), axis=-1)
 
 
