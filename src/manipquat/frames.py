@@ -35,7 +35,7 @@ def check_frame(frame: Any, name: str = "frame") -> Frame:
     raise ConfigError(f"{name}: expected 'body' or 'inertial', got {frame!r}")
 
 
-class Command(np.ndarray):  # type: ignore[type-arg]
+class Command(np.ndarray):
     """A commanded vector (ε [rad/s²]) that knows its frame: ``"body"`` or ``"inertial"``.
 
     It is an ordinary float64 ndarray of shape (3,) in every other respect. Copies keep the
