@@ -29,13 +29,9 @@ from manipquat.exceptions import (
     SingularityWarning,
     UnknownRobotError,
 )
-from manipquat.robot.manipulator import (
-    EXAMPLE_ROBOTS,
-    EndLinkState,
-    Manipulator,
-    _sigma_min_sym,
-    _wxyz_from_rows,
-)
+from manipquat.kernels import kinematics as K
+from manipquat.kernels._jit import interpreted
+from manipquat.robot.manipulator import EXAMPLE_ROBOTS, EndLinkState, Manipulator
 
 REPO = Path(__file__).resolve().parents[1]
 URDF = REPO / "urdf" / "wrist3r.urdf"
@@ -254,13 +250,19 @@ def test_wrist_singularity_measure_is_sigma_min(wrist):
     np.testing.assert_allclose(s.singularity, abs(np.cos(q[1])) / np.sqrt(2), rtol=1e-6)
 
 
+KERNEL_BACKENDS = [pytest.param(lambda f: f, id="compiled"), pytest.param(interpreted, id="python")]
+
+
+@pytest.mark.parametrize("backend", KERNEL_BACKENDS)
 @pytest.mark.parametrize("n", [3, 4, 7])
-def test_sigma_min_kernel_against_svd(n):
-    """The closed-form σ_min of J Jᵀ equals numpy's SVD for random 3 x n Jacobians.
+def test_sigma_min_kernel_against_svd(n, backend):
+    """The closed-form σ_min of J Jᵀ (kernels.kinematics: gram, sigma_min, and singularity on
+    a packed array) equals numpy's SVD for random 3 x n Jacobians, compiled and interpreted.
 
     Square J: relative accuracy (det J refines the small eigenvalue). n > 3: the
     smallest eigenvalue of J Jᵀ has an absolute error ~1e-16, so σ_min ~1e-8 absolute.
     """
+    gram, sigma_min, singularity = backend(K.gram), backend(K.sigma_min), backend(K.singularity)
     rng = np.random.default_rng(5 + n)
     for _ in range(300):
         j = rng.normal(size=(3, n))
@@ -268,13 +270,22 @@ def test_sigma_min_kernel_against_svd(n):
             j[2] = j[0] + 10.0 ** rng.uniform(-7, -2) * rng.normal(size=n)
         a = j @ j.T
         det_a = np.linalg.det(j) ** 2 if n == 3 else np.linalg.det(a)
-        got = _sigma_min_sym(a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2], det_a)
+        sym = gram(j)
+        np.testing.assert_allclose(sym[:6], a[np.triu_indices(3)], rtol=1e-13, atol=1e-15)
+        # det A to rounding: ~1e-16 |A|³ absolute (det J: LU; det A: the expansion)
+        np.testing.assert_allclose(sym[6], det_a, rtol=1e-9, atol=1e-14 * np.abs(a).max() ** 3)
+        got = sigma_min(*sym)
         ref = np.linalg.svd(j, compute_uv=False).min()
         np.testing.assert_allclose(got, ref, rtol=1e-7, atol=1e-14 if n == 3 else 1e-8)
+        buf = np.concatenate((np.full(K.JAC_START, np.nan), j.ravel()))
+        assert singularity(buf) == got
 
 
-def test_quaternion_kernel_matches_from_matrix():
-    """The hot-path rotation → wxyz kernel equals quaternion.from_matrix (w >= 0) on generic R."""
+@pytest.mark.parametrize("backend", KERNEL_BACKENDS)
+def test_quaternion_kernel_matches_from_matrix(backend):
+    """The kernel's rotation → wxyz (lam_from_rot) equals quaternion.from_matrix on generic R,
+    takes the sign of its reference (λ · ref >= 0) and stores λ there, compiled and interpreted."""
+    lam_from_rot = backend(K.lam_from_rot)
     rng = np.random.default_rng(4)
     lam = Q.normalize(rng.normal(size=(500, 4)))
     lam[:50, 0] = 1e-9  # near-180° rotations exercise the other branches
@@ -282,7 +293,10 @@ def test_quaternion_kernel_matches_from_matrix():
     rs = Q.to_matrix(lam)
     ref = Q.from_matrix(rs)
     for r, e in zip(rs, ref, strict=True):
-        got = np.array(_wxyz_from_rows(*r.tolist()))
+        sref = rng.normal(size=4)
+        got = np.array(lam_from_rot(r, sref))
+        np.testing.assert_array_equal(sref, got)  # stored as the next reference
+        assert got @ sref >= 0.0
         np.testing.assert_allclose(Q.align(got, e), e, atol=1e-14)
         np.testing.assert_allclose(Q.to_matrix(got), r, atol=1e-14)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import warnings
 
 import numpy as np
@@ -10,7 +9,8 @@ import pytest
 
 from manipquat import Manipulator
 from manipquat.exceptions import SingularityWarning
-from manipquat.robot.manipulator import _sym_of
+from manipquat.kernels._jit import HAVE_NUMBA
+from manipquat.kernels.kinematics import gram
 
 TOL = 1e-12
 FIELDS = (
@@ -24,7 +24,6 @@ FIELDS = (
 )
 
 
-HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 BACKENDS = [
     pytest.param("numba", marks=pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")),
     "python",
@@ -56,7 +55,6 @@ def _states(m, rng, n, spread=0.8):
         m.reference_q + rng.uniform(-spread, spread, (n, m.nq)), m.lower + 0.05, m.upper - 0.05
     )
     return q, rng.uniform(-1.5, 1.5, (n, m.nq))
-
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -129,7 +127,7 @@ def test_end_link_of_an_inner_frame_and_strided_inputs(frame, backend):
 
 
 def test_damping_bound_never_skips_a_needed_damping():
-    """4 det A >= σ0² tr(A)² implies σ_min(J) >= σ0 (the cheap test of _rho2), random J."""
+    """4 det A >= σ0² tr(A)² implies σ_min(J) >= σ0 (the cheap test of kernels.solve), random J."""
     rng = np.random.default_rng(13)
     s0 = 0.05
     for _ in range(3000):
@@ -137,7 +135,7 @@ def test_damping_bound_never_skips_a_needed_damping():
         j = rng.normal(size=(3, n)) * 10.0 ** rng.uniform(-2, 0.5)
         if rng.random() < 0.5:
             j[2] = j[0] + 10.0 ** rng.uniform(-4, 0) * rng.normal(size=n)
-        a00, _, _, a11, _, a22, det_a = _sym_of(j)
+        a00, _, _, a11, _, a22, det_a = gram(j)
         tr = a00 + a11 + a22
         if 4.0 * det_a >= s0 * s0 * tr * tr:
             assert np.linalg.svd(j, compute_uv=False).min() >= s0 * (1 - 1e-12)
@@ -175,5 +173,3 @@ def test_manipulator_pickles_and_copies_independently(backend):
         np.testing.assert_allclose(again, want, atol=TOL, rtol=0)  # the original is unchanged
         changed = [other.joint_accelerations(q, dq, eps) for q, dq in zip(qs, dqs, strict=True)]
         assert np.abs(np.array(changed) - np.array(want)).max() > 1e-3  # the copy did change
-
-

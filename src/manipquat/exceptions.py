@@ -18,6 +18,7 @@ from typing import Any
 __all__ = [
     "BadMeasurementError",
     "ConfigError",
+    "FrameMismatchError",
     "FrameNotFoundError",
     "InvalidGainError",
     "InvalidJointStateError",
@@ -197,3 +198,24 @@ class UnknownRobotError(RobotModelError, KeyError):
 
 class VisualizationError(ManipQuatError, RuntimeError):
     """The 3-D viewer or a figure cannot be made (meshcat/matplotlib missing, server failed)."""
+
+
+class FrameMismatchError(ConfigError):
+    """A command tagged with one frame was used where another frame was asked for.
+
+    Raised by :meth:`manipquat.Manipulator.joint_accelerations` when ``frame=`` is given and
+    the ε passed carries a different frame (a :class:`manipquat.frames.Command`): solving an
+    inertial-frame ε as a body-frame one (or the reverse) diverges without any other error.
+
+    Attributes:
+        frame: the frame asked for (``"body"`` or ``"inertial"``).
+        command_frame: the frame the command carries.
+    """
+
+    def __init__(self, frame: str, command_frame: str, where: str = "joint_accelerations") -> None:
+        self.frame = frame
+        self.command_frame = command_frame
+        super().__init__(
+            f"{where}: frame={frame!r} but eps is a command in the {command_frame!r} frame; "
+            f"pass frame={command_frame!r} or leave frame unset to use the command's own"
+        )

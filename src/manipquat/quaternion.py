@@ -27,8 +27,6 @@ hot paths inside the package skip the checks.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -117,35 +115,6 @@ def _cross1(a: FloatArray, b: FloatArray) -> FloatArray:
     a0, a1, a2 = a.tolist()
     b0, b1, b2 = b.tolist()
     return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
-
-
-def _wxyz_from_rows(
-    r0: Sequence[float], r1: Sequence[float], r2: Sequence[float]
-) -> tuple[float, float, float, float]:
-    """Unit quaternion (w, x, y, z) of a rotation matrix given by rows, Shepperd's method.
-
-    Plain floats (hot path of :meth:`manipquat.Manipulator.end_link`); the same
-    branch rule as :func:`from_matrix` (largest of tr, R00, R11, R22); the sign
-    w >= 0 is not enforced.
-    """
-    m00, m01, m02 = r0
-    m10, m11, m12 = r1
-    m20, m21, m22 = r2
-    tr = m00 + m11 + m22
-    if tr >= m00 and tr >= m11 and tr >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
-        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
-    elif m00 >= m11 and m00 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
-        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
-    elif m11 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 - m00 + m11 - m22, 0.0))
-        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
-    else:
-        s = 2.0 * math.sqrt(max(1.0 - m00 - m11 + m22, 0.0))
-        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
-    k = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    return w * k, x * k, y * k, z * k
 
 
 def _conj(q: FloatArray) -> FloatArray:
