@@ -1,6 +1,6 @@
-"""The compiled update() keeps t_last, min |λ| and the health/last inputs in its state
-vector while live: every observable must match the reference path through resets,
-recoveries, rejected calls, setting changes and reads (or no reads) of health/last."""
+"""The kernel and the reference path share one packed state S (t_last, min |λ|, the inputs of
+health/last, a pending recovery...): every observable must match the reference path through
+resets, recoveries, rejected calls, setting changes and reads (or no reads) of health/last."""
 
 from __future__ import annotations
 
@@ -13,9 +13,13 @@ from cases import LAM0, OMEGA0, K, L, programs
 from manipquat import quaternion as Q
 from manipquat.control.controller import OrientationController
 from manipquat.exceptions import ConfigError
+from manipquat.kernels import _jit
+from manipquat.kernels import controller_layout as lay
 from manipquat.programs import ConstantOrientation, PlaneEulerTurn, precessing_spin
 
-pytest.importorskip("numba")
+#: the compiled backend where numba is there; else (MANIPQUAT_DISABLE_NUMBA=1) the same kernel
+#: interpreted, so that the interpreted CI run checks the same bookkeeping
+BACKEND = "numba" if _jit.HAVE_NUMBA else "python"
 
 TOL = 1e-12
 FLOATS = ("deviation", "tensor", "min_tensor", "omega0", "k_eff", "l_eff")
@@ -55,15 +59,22 @@ def _same(a, b, where=""):
     assert [e[:2] for e in a.events] == [e[:2] for e in b.events], where
 
 
-def _pair(prog, frame="body", backend="numba", **kw):
+def _pair(prog, frame="body", backend=BACKEND, **kw):
     return (OrientationController(prog, K, L, frame=frame, backend=backend, **kw),
             OrientationController(prog, K, L, frame=frame, fast=False, **kw))  # fmt: skip
 
 
-def _fast_ran(c, compiled):
-    """The last update() ran on the fast kernel (``compiled`` says which)."""
-    d = c.__dict__
-    return d["_fk"] is not None and d["_fk_dirty"] and d["_fk"].compiled is compiled
+def _fast_ran(c, backend=BACKEND):
+    """The last update() ran on the kernel of ``backend``, on the controller's own S and P: the
+    kernel leaves the gate's prediction to be derived on demand (S[PRED_OK] = 0), where the
+    reference path stores it."""
+    return bool(
+        c._engine.S is c.S
+        and c._engine.P is c.P
+        and c._engine.backend == backend
+        and c.S[lay.HOLD] > 0.0
+        and c.S[lay.PRED_OK] == 0.0
+    )
 
 
 def _both(pair, t, lam, om, dt, where):
@@ -89,8 +100,8 @@ def _follow(lam, om, eps, dt, frame):
     return Q.normalize(Q.mul(lam, Q.from_rotvec(om * dt))), om
 
 
-SCENARIOS = [("euler_turn", "body", "numba"), ("euler_turn", "inertial", "numba"),
-             ("hold", "inertial", "numba"), ("precessing_spin", "body", "auto")]  # fmt: skip
+SCENARIOS = [("euler_turn", "body", BACKEND), ("euler_turn", "inertial", BACKEND),
+             ("hold", "inertial", BACKEND), ("precessing_spin", "body", "auto")]  # fmt: skip
 #: a program of the same kind, assigned mid-run (the kernels copy the program)
 SWAP = {"euler_turn": PlaneEulerTurn.about_axis([1.0, 0.0, 0.2], 1.0, 1.0, start=LAM0, t0=0.5),
         "hold": ConstantOrientation(Q.from_axis_angle([1.0, 0.0, 0.0], 0.7)),
@@ -101,11 +112,11 @@ SWAP = {"euler_turn": PlaneEulerTurn.about_axis([1.0, 0.0, 0.2], 1.0, 1.0, start
 @pytest.mark.parametrize(("prog", "frame", "backend"), SCENARIOS)
 def test_interleaved_calls_match_reference(prog, frame, backend, read_every):
     """400 updates with rejected calls, t as np.float64 / int / np.float32, reset with and
-    without ω, a program swap, set_states, recover and an eps_limit stretch in between (all
-    while live when nothing is read): the fast path and the reference agree on ε and every
-    observable, whether health/last are read after every update or only at the end."""
+    without ω, a program swap, set_states, recover and an eps_limit stretch in between: the
+    kernel (which evaluates the program itself, or is handed it for precessing_spin) and the
+    reference agree on ε and every observable, whether health/last are read after every update
+    or only at the end."""
     pair = a, b = _pair(programs()[prog], frame, backend)
-    compiled = prog != "precessing_spin"
     lam, om, dt, fast_steps = LAM0.copy(), OMEGA0.copy(), 1 / 250, 0
     for i in range(400):
         t = i / 250
@@ -136,14 +147,13 @@ def test_interleaved_calls_match_reference(prog, frame, backend, read_every):
         tt = np.float64(t) if i % 3 == 1 else np.float32(t) if 80 <= i < 85 else t
         tt = 1 if i == 250 else tt
         eps = _both(pair, tt, lam, om, dt, f"step {i}")
-        fast_steps += _fast_ran(a, compiled)
-        assert a.__dict__["_live"] == (compiled and _fast_ran(a, True)), i
+        fast_steps += _fast_ran(a)  # "auto" is BACKEND
         if read_every:
             _same(a, b, f"after step {i}")
         lam, om = _follow(lam, om, eps, dt, frame)
     _same(a, b, "end")
     assert b.health.n_saturated > 0 and b.health.n_recoveries == a.health.n_recoveries == 1
-    assert fast_steps > 300 and a._fk is not None and a._fk.compiled is compiled
+    assert fast_steps > 300 and a._engine.native is (prog != "precessing_spin")
 
 
 @pytest.mark.parametrize(("init", "limit"), [({}, {"omega0_limit": 1.0}), ({}, {"tensor_min": 0.9}),
@@ -151,20 +161,20 @@ def test_interleaved_calls_match_reference(prog, frame, backend, read_every):
 @pytest.mark.parametrize("frame", ["body", "inertial"])
 def test_runaway_recovery_matches_reference(frame, init, limit):
     """A plant that does not follow (constant λ, ω while the program turns), the runaway
-    limits tightened mid-run while live: the compiled path flags the runaway, the reference
-    path recovers at the next update; both recover at the same samples (none with
-    recovery="off") with the same states, health and events."""
+    limits tightened mid-run right after kernel updates: the kernel flags the runaway in S,
+    the reference path recovers at the next update; both recover at the same samples (none
+    with recovery="off") with the same states, health and events."""
     prog = PlaneEulerTurn.about_axis([0.2, 0.3, 1.0], 2.0, 1.0, start=LAM0, t0=0.1)
     pair = a, b = _pair(prog, frame, **init)
     lam, om, dt, fast_steps = Q.normalize(Q.mul(LAM0, Q.from_rotvec([0.4, 0, 0]))), OMEGA0, 5e-3, 0
     for i in range(400):
-        if i == 40:  # no read since the last update: the kernel is live
-            assert a.__dict__["_live"]
+        if i == 40:  # no read since the last update, which ran on the kernel
+            assert _fast_ran(a)
             for c in pair:
                 for name, value in limit.items():
                     setattr(c, name, value)
         _both(pair, i * dt, lam, om, dt, f"step {i}")
-        fast_steps += _fast_ran(a, True)
+        fast_steps += _fast_ran(a)
         if i % 7 == 3:
             _same(a, b, f"after step {i}")
     _same(a, b, "end")
@@ -172,37 +182,36 @@ def test_runaway_recovery_matches_reference(frame, init, limit):
     n = a.health.n_recoveries
     assert n == b.health.n_recoveries == len(b.events) and (n == 0 if off else n > 0)
     assert list(a.events) == list(b.events) and all(e[0] > 40 * dt for e in b.events)
-    assert fast_steps > 300 and a._fk.compiled
+    assert fast_steps > 300
 
 
 def test_np_float32_time_takes_the_reference_path_and_comes_back():
-    """A t of type np.float32 runs the reference path (the kernel is dropped, bookkeeping pulled);
-    np.float64 and int stay on the compiled path, with the same numbers as the reference."""
+    """A t of type np.float32 runs the reference path; np.float64 and int stay on the compiled
+    path, with the same numbers as the reference (one state for both paths)."""
     pair = a, b = _pair(programs()["euler_turn"])
     lam, om = LAM0, OMEGA0
     for t, compiled in [(0.0, False), (np.float64(0.25), True), (np.float32(0.5), False),
                         (1, True), (np.float64(1.25), True), (np.float32(1.5), False),
                         (2, True)]:  # fmt: skip
         _both(pair, t, lam, om, 0.25, f"t = {t!r}")
-        assert _fast_ran(a, True) is compiled, repr(t)
+        assert _fast_ran(a) is compiled, repr(t)
         assert a.health.t == b.health.t == float(t)
-    _raises_alike(pair, np.float32(1.0), lam, om, 0.25)  # backwards from the live t_last = 2
+    _raises_alike(pair, np.float32(1.0), lam, om, 0.25)  # backwards from the kernel's t_last = 2
     _same(a, b)
 
 
 def test_switching_to_hold_rejects_and_holds_like_the_reference():
-    """on_bad_measurement='hold' assigned while live (one compiled step after a reference
-    step, so the gate's prediction is not stale when it first screens, see the xfail below):
-    the kernel is dropped, a jump and a NaN sample are rejected and held on both, and the
-    compiled path takes over again once 'raise' is back."""
+    """on_bad_measurement='hold' assigned right after a kernel update (one compiled step after a
+    reference step): the reference path takes over, a jump and a NaN sample are rejected and
+    held on both, and the compiled path takes over again once 'raise' is back."""
     pair = a, b = _pair(programs()["euler_turn"])
     lam, om, dt = LAM0.copy(), OMEGA0.copy(), 2e-3
     for i in range(60):
         t = np.float32(i * dt) if i == 49 else i * dt  # step 49 on the reference path
         lam, om = _follow(lam, om, _both(pair, t, lam, om, dt, f"step {i}"), dt, "body")
-        assert _fast_ran(a, True) is (i not in (0, 49)) or i > 50, i
+        assert _fast_ran(a) is (i not in (0, 49)) or i > 50, i
         if i == 50:
-            assert a.__dict__["_live"]
+            assert _fast_ran(a)
             for c in pair:
                 c.on_bad_measurement = "hold"
     jump = Q.mul(lam, Q.from_rotvec([0.0, 1.0, 0.0]))
@@ -214,11 +223,12 @@ def test_switching_to_hold_rejects_and_holds_like_the_reference():
         c.on_bad_measurement = "raise"
     for i in range(63, 70):  # one clean step re-anchors on the reference path, then compiled
         lam, om = _follow(lam, om, _both(pair, i * dt, lam, om, dt, f"step {i}"), dt, "body")
-    assert _fast_ran(a, True)
+    assert _fast_ran(a)
     _same(a, b, "end")
+    assert not _fast_ran(b)  # the reference never runs the kernel
 
 
-@pytest.mark.parametrize("backend", ["numba", "python"])
+@pytest.mark.parametrize("backend", sorted({BACKEND, "python"}))
 def test_switching_to_hold_screens_against_the_last_prediction(backend):
     """on_bad_measurement='hold' switched on mid-run: a NaN sample is replaced by the
     prediction of the LAST update, as on the reference path (not a stale or missing one)."""
@@ -228,7 +238,7 @@ def test_switching_to_hold_screens_against_the_last_prediction(backend):
     lam, om, dt = LAM0.copy(), OMEGA0.copy(), 2e-3
     for i in range(50):
         lam, om = _follow(lam, om, _both(pair, i * dt, lam, om, dt, f"step {i}"), dt, "body")
-    assert _fast_ran(a, backend == "numba")
+    assert _fast_ran(a, backend)  # python: the same kernel, interpreted
     for c in pair:
         c.on_bad_measurement = "hold"
     _both(pair, 50 * dt, np.array([np.nan, 0.0, 0.0, 0.0]), om, dt, "held sample")
@@ -248,19 +258,22 @@ def test_the_algorithm_settings_are_fixed_after_construction(name):
     _both(pair, 0.305, LAM0, OMEGA0, 1e-3, "after the refused assignment")
 
 
-def test_a_live_controller_pickles_and_copies_with_its_states():
-    """Pickle / deepcopy of a controller mid-run (compiled kernel live): the copy continues
-    with exactly the commands of the original."""
+def test_a_controller_pickles_and_copies_with_its_states():
+    """Pickle / deepcopy / copy of a controller mid-run (after kernel updates): the copy has its
+    own state and engine and continues with exactly the commands of the original."""
     import copy
     import pickle
 
     a, _ = _pair(programs()["euler_turn"])
     for i in range(50):
         a.update(i * 2e-3, LAM0, OMEGA0, 2e-3)
-    assert a._fk is not None and a._fk.compiled
-    copies = [pickle.loads(pickle.dumps(a)), copy.deepcopy(a)]
+    assert _fast_ran(a)
+    copies = [pickle.loads(pickle.dumps(a)), copy.deepcopy(a), copy.copy(a)]
+    for c in copies:
+        assert c.S is not a.S and c._engine.S is c.S and c._engine.P is c.P
     for i in range(50, 60):
         ea = a.update(i * 2e-3, LAM0, OMEGA0, 2e-3)
         for c in copies:
             np.testing.assert_allclose(c.update(i * 2e-3, LAM0, OMEGA0, 2e-3), ea, atol=1e-15)
+            assert _fast_ran(c) and c.update.__self__ is c
     assert all(c.health.t == a.health.t for c in copies)

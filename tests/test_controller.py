@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import numpy as np
@@ -20,6 +19,7 @@ from manipquat.exceptions import (
     ManipQuatError,
     ShapeError,
 )
+from manipquat.kernels import _jit
 
 TARGET = Q.from_axis_angle([0.0, 0.0, 1.0], 0.3)
 
@@ -56,7 +56,7 @@ def test_large_errors_turn_the_short_way(deg, lam_sign, frame):
 
 
 def test_without_the_sign_rule_the_long_way_is_worse():
-    """Control: at 350° (scal μ0 < 0) without re-signing, min|λ| = cos(θ/4) ≈ 0.044 (EQUATIONS §5);
+    """Control: at 350° (scal μ0 < 0) without re-signing, min|λ| = cos(θ/4) ≈ 0.044 (docs/equations.md §4.2);
     the controller's rule gives ≈ 1.
     """
     lam0 = Q.mul(Q.from_axis_angle([1.0, 0.0, 0.0], np.deg2rad(350.0)), TARGET)
@@ -234,21 +234,16 @@ def test_measured_sign_flip_is_absorbed():
 @pytest.mark.parametrize(
     "backend",
     [
-        pytest.param(
-            "numba",
-            marks=pytest.mark.skipif(
-                importlib.util.find_spec("numba") is None, reason="needs numba"
-            ),
-        ),
+        pytest.param("numba", marks=pytest.mark.skipif(not _jit.HAVE_NUMBA, reason="needs numba")),
         "python",
     ],
 )
 @pytest.mark.parametrize("frame", ["body", "inertial"])
 @pytest.mark.parametrize("prog", ["euler_turn", "paper_chain", "hold"])
 def test_fast_update_equals_reference(frame, prog, backend):
-    """update()'s fast paths (compiled, plain floats) give the reference path's ε and
-    states to 1e-12, through sign flips of the measurement, a rejected call, and a re-read
-    of health/last (which the compiled path hands back to Python on demand).
+    """update()'s kernel (compiled, or interpreted on the python backend) gives the reference
+    path's ε and states to 1e-12, through sign flips of the measurement, a rejected call, and
+    reads of health/last (read from the packed state both paths write).
     """
     rng = np.random.default_rng(21)
     fast = OrientationController(programs()[prog], K, L, frame=frame, backend=backend)
@@ -375,7 +370,7 @@ def test_set_states_validates():
 @pytest.mark.parametrize("backend", ["auto", "python"])
 def test_changing_a_setting_mid_run_takes_effect_on_the_fast_path(backend):
     """Assigning k, l, eps_limit or the tolerant mode between updates is honoured at once by
-    the fast paths (the kernels copy them when built), exactly as by the reference path."""
+    the kernel (the assignment rebuilds its parameters P), exactly as by the reference path."""
     prog = programs()["euler_turn"]
     fast = OrientationController(prog, K, L, backend=backend)
     ref = OrientationController(prog, K, L, fast=False)

@@ -46,6 +46,11 @@ __all__ = [
 ]
 
 
+#: kernels.profile.quintic, loaded by PlaneEulerTurn.profile on first use (so that importing the
+#: programs does not load numba)
+_quintic: Any = None
+
+
 def _rotate3(lam: FloatArray, w: FloatArray) -> FloatArray:
     """vect(λ ∘ w ∘ λ̄) for a unit λ (unchecked)."""
     return quat._to_matrix(lam) @ w
@@ -341,17 +346,19 @@ class PlaneEulerTurn:
         return cls(ls, quat._mul(turn, ls), duration, **kw)
 
     def profile(self, t: float) -> tuple[float, float, float]:
-        """(θ, θ', θ'') of the quintic profile at t [s]."""
-        tau = (t - self.t0) / self.duration
-        if tau <= 0.0:
-            return 0.0, 0.0, 0.0
-        if tau >= 1.0:
-            return self.angle, 0.0, 0.0
+        """(θ [rad], θ' [rad/s], θ'' [rad/s²]) of the quintic profile at t [s].
+
+        θ = Θ s(τ) with s from :func:`manipquat.kernels.profile.quintic` (the one definition,
+        loaded on first use so that importing the programs does not load numba).
+        """
+        global _quintic
+        quintic = _quintic
+        if quintic is None:  # the first call (an import statement per call costs ~1 µs)
+            from ..kernels.profile import quintic
+
+            _quintic = quintic
         th, T = self.angle, self.duration
-        t2 = tau * tau
-        s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
-        ds = 30.0 * t2 * (1.0 - 2.0 * tau + t2)
-        dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2)
+        s, ds, dds = quintic((t - self.t0) / T)
         return th * s, th * ds / T, th * dds / (T * T)
 
     def at(self, t: float) -> ProgramState:
