@@ -12,6 +12,7 @@ import pytest
 from manipquat import OrientationController, RigidBody, error_response, simulate
 from manipquat import quaternion as Q
 from manipquat.exceptions import ConfigError, InvalidGainError, ShapeError
+from manipquat.kernels._jit import HAVE_NUMBA
 from manipquat.programs import PlaneEulerTurn
 from manipquat.sim.batch import BatchEngine, PlaneEulerTurnBatch, simulate_batch
 
@@ -148,9 +149,9 @@ def test_bad_inputs_raise():
         simulate_batch(b, k, l, lam0, duration=1e-4, dt=1e-3)
 
 
+@pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")
 def test_numba_backend_equals_numpy_backend():
     """The compiled per-body kernel gives the numpy engine's numbers (1e-12), with sensor errors."""
-    pytest.importorskip("numba")
     progs, lam0, om0, k, l = _bodies(6, seed=7)
     b = PlaneEulerTurnBatch.from_programs(progs)
     kw = {"gyro_bias": 0.01 * np.ones((6, 3)), "misalignment": Q.from_rotvec(0.01 * om0)}
@@ -165,3 +166,40 @@ def test_numba_backend_equals_numpy_backend():
         simulate_batch(b, k, l, lam0, om0, duration=0.1, backend="numba", record_every=1)
     with pytest.raises(ConfigError):
         simulate_batch(b, k, l, lam0, om0, duration=0.1, backend="fortran")
+
+
+def test_the_law_kernel_runs_elementwise_on_arrays():
+    """The numpy engine's law is kernels.law.law interpreted on rows (N,): it equals the law on
+    each body's floats (compiled where numba is), for both frames; the batch program equals
+    program_at of each body's own parameters."""
+    from manipquat.control.engine import _program_params
+    from manipquat.kernels import batch as kb
+    from manipquat.kernels._jit import interpreted
+    from manipquat.kernels.law import law
+    from manipquat.kernels.profile import program_at
+
+    rng = np.random.default_rng(11)
+    n = 7
+    a = Q.normalize(rng.normal(size=(n, 4)))
+    w = rng.normal(size=(n, 3))
+    ps = rng.normal(size=(n, 16))
+    ps[:, :4] = Q.normalize(ps[:, :4])
+    ten, w0 = rng.uniform(0.5, 1.5, n), rng.normal(size=n)
+    for body in (True, False):
+        rows = interpreted(law)(*a.T, *w.T, tuple(ps.T), ten, w0, 4.0, 8.0, body)
+        for i in range(n):
+            one = law(*a[i], *w[i], tuple(ps[i]), ten[i], w0[i], 4.0, 8.0, body)
+            np.testing.assert_allclose([r[i] for r in rows], one, atol=1e-13, rtol=1e-13)
+    progs, *_ = _bodies(4, seed=2)
+    sign = np.array([1.0, -1.0, 1.0, -1.0])
+    pr = tuple(PlaneEulerTurnBatch.from_programs(progs)._params(sign))
+    for t in (0.0, 0.2, 0.9, 3.0):  # before, during and after the turns
+        rows = interpreted(kb.turn)(t, pr, False)
+        for i, p in enumerate(progs):
+            P = np.array([0.0] * 8 + _program_params(p, int(sign[i])))
+            want = program_at(P, t)[:10]
+            got = [r[i] if np.ndim(r) else r for r in rows[:10]]
+            np.testing.assert_allclose(got, want, atol=1e-14)
+            # the compiled loop's shortcut for a body at rest gives the same numbers
+            one = kb.turn(t, tuple(float(x[i]) for x in pr), True)[:10]
+            np.testing.assert_allclose(one, want, atol=1e-15)

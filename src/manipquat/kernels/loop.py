@@ -1,147 +1,134 @@
-"""The fused closed-loop steps: kinematics, controller update, ε -> q̈, limits, the exact hold."""
+"""The fused closed-loop steps of a manipulator, one kernel call per control step.
+
+After Pinocchio's pass (outside, in Python) one step runs, in this order and each written once
+elsewhere: the end-link kinematics (:func:`~.kinematics.kinematics`), the controller's own
+update on the controller's own packed state (:func:`~.law.controller_update` on ``S``, ``P``),
+the map ε → q̈ (:func:`~.solve.joint_accelerations` with the manipulator's ``M``), then, in
+:func:`step` only, the joint limits (:func:`~.limits.limits`, packed limits ``L``) and the
+exact hold of the joints (:func:`~.limits.hold`).
+
+Record row ``R[i]`` of :func:`step` (width ``6n + 19``): q (n), q̇ (n), q̈ (n), then from
+c = 3n: λ⁺ (4), λ° (4), ω (3), ε (3), |λ|, ω0, the limit flags (position, velocity,
+acceleration as 0/1), J_X (3n, row-major). The work array ``work`` (6 + n) holds ω in the law's
+frame (3), ε (3) and q̈ (n) of the last step.
+"""
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 from ._jit import kernel
-from .kinematics import kinematics
-from .law import law_and_hold
+from .controller_layout import TEN, W0
+from .kinematics import JAC_START, kinematics
+from .law import controller_update
+from .layout import NONFINITE_JOINTS, OK
+from .limits import ACCELERATION, POSITION, VELOCITY, hold, limits
 from .profile import program_at
-from .solve import solve
+from .solve import joint_accelerations
+
+__all__ = ["control_step", "finish", "sample", "step"]
 
 
 @kernel(inline=True)
-def measured(buf, body, S):  # type: ignore[no-untyped-def]
-    """λ⁺ and ω in the law's frame from the packed kinematics ``buf`` of :func:`kinematics`.
-
-    λ⁺ is made sign-continuous with the controller's last λ⁺ S[0:4] and stored there.
-    """
-    a0, a1, a2, a3 = buf[0], buf[1], buf[2], buf[3]
-    if a0 * S[0] + a1 * S[1] + a2 * S[2] + a3 * S[3] < 0.0:
-        a0, a1, a2, a3 = -a0, -a1, -a2, -a3
-    S[0], S[1], S[2], S[3] = a0, a1, a2, a3
+def _law_rate(buf, body, work):  # type: ignore[no-untyped-def]
+    """ω in the law's frame into work[0:3]: ω_X = buf[4:7] (body) or ω_ξ = R ω_X."""
     if body:
-        w0c, w1c, w2c = buf[4], buf[5], buf[6]
-    else:  # ω_ξ = R ω_X
-        w0c = buf[10] * buf[4] + buf[11] * buf[5] + buf[12] * buf[6]
-        w1c = buf[13] * buf[4] + buf[14] * buf[5] + buf[15] * buf[6]
-        w2c = buf[16] * buf[4] + buf[17] * buf[5] + buf[18] * buf[6]
-    return a0, a1, a2, a3, w0c, w1c, w2c
+        work[0], work[1], work[2] = buf[4], buf[5], buf[6]
+    else:
+        for r in range(3):
+            work[r] = buf[10 + 3 * r] * buf[4] + buf[11 + 3 * r] * buf[5] + buf[12 + 3 * r] * buf[6]
 
 
 @kernel
-def step(i, t, h, last, Ri, Jw, dJw, W, buf, q, dq, S, P, R):  # type: ignore[no-untyped-def]
-    """One sampled step at sample i (state q, dq → next state, in place). Returns -1 or an error.
+def sample(i, body, Ri, Jw, dJw, W, buf, q, dq, R, work):  # type: ignore[no-untyped-def]
+    """The measurement at sample i: q, q̇, λ⁺, ω, J_X into ``R[i]``.
 
-    ``Ri``, ``Jw``, ``dJw``, ``W``, ``buf``: as :func:`end_link`, after Pinocchio's
-    ``computeJointJacobiansTimeVariation`` at (q, q̇).
+    The kinematics go into ``buf``, ω in the law's frame into work[0:3]. Returns OK, or
+    NONFINITE_JOINTS when q or q̇ is not finite. ``Ri``, ``Jw``, ``dJw``, ``W``, ``buf``: as
+    :func:`~.kinematics.kinematics` (Pinocchio's Data after
+    ``computeJointJacobiansTimeVariation`` at (q, q̇)).
     """
     n = q.shape[0]
-    body = P[2] > 0.5
-    if kinematics(Ri, Jw, dJw, q, dq, W, buf) >= 0:
-        return 4
-    rot = buf[10:19].reshape((3, 3))
-    jb = buf[19 : 19 + 3 * n].reshape((3, n))
-    ab = buf[7:10]
-    a0, a1, a2, a3, w0c, w1c, w2c = measured(buf, body, S)
-    ten, w0 = S[4], S[5]
-    # --- record the sample (state at the tick, before the update)
-    c = 0
-    for j in range(n):
-        R[i, c + j] = q[j]
-        R[i, c + n + j] = dq[j]
+    if kinematics(Ri, Jw, dJw, q, dq, W, buf) != OK:
+        return NONFINITE_JOINTS
+    _law_rate(buf, body, work)
     c = 3 * n
-    R[i, c], R[i, c + 1], R[i, c + 2], R[i, c + 3] = a0, a1, a2, a3
-    ps = program_at(P, t)
-    R[i, c + 4], R[i, c + 5], R[i, c + 6], R[i, c + 7] = ps[0], ps[1], ps[2], ps[3]
-    R[i, c + 8], R[i, c + 9], R[i, c + 10] = w0c, w1c, w2c
-    R[i, c + 14] = ten
-    R[i, c + 15] = w0
-    cj = c + 19
-    for r in range(3):
-        for j in range(n):
-            R[i, cj + r * n + j] = jb[r, j]
-    if last:
-        for j in range(n):
-            R[i, 2 * n + j] = R[i - 1, 2 * n + j]
-        for j in range(3):
-            R[i, c + 11 + j] = R[i - 1, c + 11 + j]
-            R[i, c + 16 + j] = R[i - 1, c + 16 + j]
-        return -1
-    # --- the controller (FastController.update)
-    code, e0, e1, e2, _ = law_and_hold(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P)
+    for j in range(n):
+        R[i, j] = q[j]
+        R[i, n + j] = dq[j]
+    for j in range(4):
+        R[i, c + j] = buf[j]
+    for j in range(3):
+        R[i, c + 8 + j] = work[j]
+    for j in range(3 * n):
+        R[i, c + 19 + j] = buf[JAC_START + j]
+    return OK
+
+
+@kernel
+def finish(i, h, body, buf, q, dq, M, L, R, work):  # type: ignore[no-untyped-def]
+    """After the controller wrote ε into work[3:6]: q̈, limits, hold; ε, q̈, flags into R[i].
+
+    Advances (q, q̇) to t + h in place. Returns OK, an error code of
+    :func:`~.solve.joint_accelerations`, or NONFINITE_JOINTS for a non-finite new state.
+    """
+    n = q.shape[0]
+    c = 3 * n
+    ddq = work[6 : 6 + n]
+    code = joint_accelerations(buf, work[3:6], body, q, dq, M, ddq)
     if code >= 0:
         return code
-    R[i, c + 11], R[i, c + 12], R[i, c + 13] = e0, e1, e2
-    ddq = np.empty(n)
-    o = 8 + 17
-    code = solve(e0, e1, e2, rot, jb, ab, q, dq, body, P[3], P[4], P[5], P[6], P[o + 4 * n :], ddq)
-    if code >= 0:
-        return code
-    # --- limits (ManipulatorPlant.apply_limits), then the exact update
-    ratio = 0.0
-    for j in range(n):
-        am = P[o + j]
-        if am > 0.0:
-            rr = abs(ddq[j]) / am
-            if rr > ratio:
-                ratio = rr
-    fa = ratio > 1.0
-    if fa:
-        for j in range(n):
-            ddq[j] = ddq[j] / ratio
-    fv = False
-    fp = False
-    for j in range(n):
-        vm, lo, hi = P[o + n + j], P[o + 2 * n + j], P[o + 3 * n + j]
-        if (dq[j] >= vm and ddq[j] > 0.0) or (dq[j] <= -vm and ddq[j] < 0.0):
-            ddq[j] = 0.0
-            fv = True
-        if (q[j] >= hi and ddq[j] > 0.0) or (q[j] <= lo and ddq[j] < 0.0):
-            ddq[j] = 0.0
-            fp = True
-    R[i, c + 16] = 1.0 if fp else 0.0
-    R[i, c + 17] = 1.0 if fv else 0.0
-    R[i, c + 18] = 1.0 if fa else 0.0
-    h2 = 0.5 * h * h
-    tot = 0.0
+    flags = limits(q, dq, ddq, L)
+    for j in range(3):
+        R[i, c + 11 + j] = work[3 + j]
     for j in range(n):
         R[i, 2 * n + j] = ddq[j]
-        qn = q[j] + h * dq[j] + h2 * ddq[j]
-        if fp and (q[j] >= P[o + 3 * n + j] or q[j] <= P[o + 2 * n + j]):
-            qn = min(max(qn, P[o + 2 * n + j]), P[o + 3 * n + j])
-        dq[j] = dq[j] + h * ddq[j]
-        q[j] = qn
-        tot += qn + dq[j]
-    if not math.isfinite(tot):
-        return 4
-    return -1
+    R[i, c + 16] = 1.0 if flags & POSITION else 0.0
+    R[i, c + 17] = 1.0 if flags & VELOCITY else 0.0
+    R[i, c + 18] = 1.0 if flags & ACCELERATION else 0.0
+    if not hold(h, q, dq, ddq, L, flags):
+        return NONFINITE_JOINTS
+    return OK
 
 
 @kernel
-def control_step(t, h, Ri, Jw, dJw, W, buf, q, dq, S, P, out):  # type: ignore[no-untyped-def]
-    """The user-loop step: λ, ω from the kinematics, controller update, ε → q̈ (no limits).
+def step(  # type: ignore[no-untyped-def]
+    i, t, h, body, Ri, Jw, dJw, W, buf, q, dq, S, P, M, L, R, work
+):
+    """Sample i of the fused loop at t: measure, update the controller, q̈, limits, hold.
 
-    Kinematics arguments as :func:`step`; ``out`` receives (ε (3), q̈ (n)); returns -1
-    or an error code.
+    ``S``, ``P``: the controller's own packed state and parameters (it advances; nothing to
+    sync afterwards); ``M``: the manipulator's solve settings; ``L``: the packed limits.
+    Returns the controller's OK or RECOVERY_DUE; BAD_INPUT or NONFINITE_STATE from the
+    controller (S untouched and nothing advanced: the caller's Python path explains or
+    recovers); an error code of the solve or NONFINITE_JOINTS.
     """
-    n = q.shape[0]
-    if kinematics(Ri, Jw, dJw, q, dq, W, buf) >= 0:
-        return 4
-    rot = buf[10:19].reshape((3, 3))
-    jb = buf[19 : 19 + 3 * n].reshape((3, n))
-    ab = buf[7:10]
-    a0, a1, a2, a3, w0c, w1c, w2c = measured(buf, P[2] > 0.5, S)
-    ps = program_at(P, t)
-    code, e0, e1, e2, _ = law_and_hold(t, h, a0, a1, a2, a3, w0c, w1c, w2c, ps, S, P)
+    code = sample(i, body, Ri, Jw, dJw, W, buf, q, dq, R, work)
+    if code != OK:
+        return code
+    c = 3 * q.shape[0]
+    R[i, c + 14], R[i, c + 15] = S[TEN], S[W0]
+    code = controller_update(t, h, buf[0:4], work[0:3], S, P, work[3:6])
     if code >= 0:
         return code
-    out[0], out[1], out[2] = e0, e1, e2
-    po = 8 + 17 + 4 * n
-    code = solve(
-        e0, e1, e2, rot, jb, ab, q, dq, P[2] > 0.5, P[3], P[4], P[5], P[6], P[po:], out[3:]
-    )
-    return -1 if code < 0 else code
+    ps = program_at(P, t)
+    for j in range(4):
+        R[i, c + 4 + j] = ps[j]
+    c2 = finish(i, h, body, buf, q, dq, M, L, R, work)
+    return code if c2 == OK else c2
+
+
+@kernel
+def control_step(t, h, body, Ri, Jw, dJw, W, buf, q, dq, S, P, M, work):  # type: ignore[no-untyped-def]
+    """The user-loop step: kinematics, the controller's update, ε → q̈ (no limits, no hold).
+
+    Arguments as :func:`step`; ε into work[3:6], q̈ into work[6:]. Returns the controller's OK
+    or RECOVERY_DUE, or an error code as :func:`step` (S untouched for the controller's).
+    """
+    n = q.shape[0]
+    if kinematics(Ri, Jw, dJw, q, dq, W, buf) != OK:
+        return NONFINITE_JOINTS
+    _law_rate(buf, body, work)
+    code = controller_update(t, h, buf[0:4], work[0:3], S, P, work[3:6])
+    if code >= 0:
+        return code
+    c2 = joint_accelerations(buf, work[3:6], body, q, dq, M, work[6 : 6 + n])
+    return code if c2 < 0 else c2

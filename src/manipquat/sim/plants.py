@@ -7,7 +7,8 @@
 * :class:`ManipulatorPlant` (built automatically from a
   :class:`~manipquat.robot.Manipulator`): joints as double integrators
   driven by q̈ = ``joint_accelerations(q, q̇, ε)``; position, velocity and
-  acceleration limits are enforced and flagged.
+  acceleration limits are enforced and flagged (the kernel
+  :func:`manipquat.kernels.limits.limits`, which the fused loop runs too).
 
 :class:`Plant` is the protocol :func:`manipquat.simulate` needs from a plant.
 """
@@ -144,6 +145,8 @@ class ManipulatorPlant:
     Limits: the acceleration vector is scaled (direction kept) so that every
     |q̈_i| <= accel_limit_i; a joint at a velocity limit cannot accelerate
     further outwards; a joint at a position limit is stopped (q̇_i, q̈_i outward = 0).
+    The limits are read from the manipulator once, here, and enforced by the kernel
+    :func:`~manipquat.kernels.limits.limits` of the manipulator's backend.
     """
 
     def __init__(self, manipulator: Any) -> None:
@@ -151,6 +154,16 @@ class ManipulatorPlant:
         self.nq = int(manipulator.nq)
         self.nv = self.nq
         self.name = getattr(manipulator, "name", "manipulator")
+        from ..kernels import limits as kl  # here: importing manipquat does not load numba
+        from ..kernels._jit import select
+
+        m = manipulator
+        #: the packed limits [a_max, v_max, q_lo, q_hi] (4n,) of the limits kernel
+        self._L = np.ascontiguousarray(
+            np.concatenate([m.accel_limit, m.velocity_limit, m.lower, m.upper]), dtype=np.float64
+        )
+        self._limits = select(kl.limits, getattr(m, "backend", "auto"))
+        self._bits = (kl.POSITION, kl.VELOCITY, kl.ACCELERATION)
 
     def initial_state(self, q0: Any, dq0: Any) -> tuple[FloatArray, FloatArray]:
         """Validated joint positions and velocities."""
@@ -198,26 +211,17 @@ class ManipulatorPlant:
     def apply_limits(
         self, q: FloatArray, dq: FloatArray, ddq: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
-        """Enforce acceleration, velocity and position limits; flags (pos, vel, acc)."""
+        """Enforce acceleration, velocity and position limits; flags (pos, vel, acc) as 0/1."""
+        out = np.array(ddq, dtype=np.float64)  # a copy: the caller holds its q̈
+        bits = self._limits(
+            np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64), out, self._L
+        )
+        pos, vel, acc = self._bits
         flags = np.zeros(3)
-        amax = np.asarray(self.m.accel_limit, dtype=float)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.max(np.where(amax > 0, np.abs(ddq) / amax, 0.0))
-        if ratio > 1.0:
-            ddq = ddq / ratio
-            flags[2] = 1.0
-        vmax = np.asarray(self.m.velocity_limit, dtype=float)
-        at_v = ((dq >= vmax) & (ddq > 0)) | ((dq <= -vmax) & (ddq < 0))
-        if at_v.any():
-            ddq = np.where(at_v, 0.0, ddq)
-            flags[1] = 1.0
-        lo = np.asarray(self.m.lower, dtype=float)
-        hi = np.asarray(self.m.upper, dtype=float)
-        at_p = ((q >= hi) & (ddq > 0)) | ((q <= lo) & (ddq < 0))
-        if at_p.any():
-            ddq = np.where(at_p, 0.0, ddq)
-            flags[0] = 1.0
-        return ddq, flags
+        flags[0] = 1.0 if bits & pos else 0.0
+        flags[1] = 1.0 if bits & vel else 0.0
+        flags[2] = 1.0 if bits & acc else 0.0
+        return out, flags
 
     def qdot(self, q: FloatArray, dq: FloatArray) -> FloatArray:
         """dq/dt = q̇ (position limits stop outward motion)."""
@@ -235,5 +239,3 @@ def _as_plant(p: Any) -> Any:
         f"plant: expected a manipquat.RigidBody, a manipquat.Manipulator or a Plant, got "
         f"{type(p).__name__}"
     )
-
-
