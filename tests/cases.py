@@ -5,6 +5,8 @@ Kept in one module (STYLE.md §9) so every test speaks about the same cases.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from manipquat import quaternion as Q
@@ -47,3 +49,14 @@ def programs() -> dict[str, object]:
 #: Large-error cases: error angle [deg] about a generic axis (docs/equations.md §5).
 LARGE_ANGLES_DEG = (179.9, 180.0, 180.1)
 LARGE_AXIS = np.array([0.3, -0.8, 0.52])
+
+
+def bias_steady_angle(b, k: float, l: float) -> float:
+    """Steady error angle [rad] under a constant gyro bias b [rad/s] (docs/robustness.md, B).
+
+    Equilibrium of the body law with the body at rest and the gyro reading b:
+    vect(λ̄⁺∘λ°) = (k|λ|/(2l)) b and scal(λ̄⁺∘λ°) = |λ|(1 − |b|²/(2l)), so
+    tan(θ/2) = (k|b|/(2l)) / (1 − |b|²/(2l)).
+    """
+    nb = float(np.linalg.norm(b))
+    return 2.0 * math.atan2(k * nb / (2.0 * l), 1.0 - nb * nb / (2.0 * l))

@@ -52,14 +52,16 @@ def chromium() -> str:
 
 
 def screenshot(
-    exe: str, page: Path, out: Path, tmp: Path, attempts: int = 4, timeout: float = 45.0
+    exe: str, page: Path, out: Path, tmp: Path, attempts: int = 4, timeout: float = 30.0
 ) -> np.ndarray:
     """Headless Chromium's screenshot of ``page``.
 
     Headless Chromium now and then hangs (seen in CI: no output for 120 s, where a
-    screenshot normally takes 3–12 s); a hung attempt is killed with its whole process
-    group (no orphaned renderer left behind) and retried with a fresh profile. What is
-    asserted about the picture does not change.
+    screenshot normally takes 3–12 s; on a 2-core machine 3 attempts in 78 hung, none of
+    them after writing the screenshot). A hung attempt is killed with its whole process
+    group (no orphaned renderer left behind) after ``timeout`` (2.5x the slowest normal
+    attempt seen) and retried with a fresh profile. What is asserted about the picture
+    does not change.
     """
     why = ""
     for k in range(attempts):
@@ -120,8 +122,9 @@ def test_foreground_measure_rejects_blank_pages():
 def test_exported_replay_shows_the_robot(chromium, robot, tmp_path):
     """Headless Chromium renders the standalone replay (no server): the screenshot is not blank
     (>= 1 % foreground pixels against the row median) and shows the triads' saturated colours.
+    A 0.5-s replay is enough: the page holds the same scene (robot, both triads, the trail).
     """
-    run, _, plant = demos.run_demo(robot, duration=2.0)
+    run, _, plant = demos.run_demo(robot, duration=0.5)
     page = viz.export_html(run, plant, tmp_path / f"{robot}.html")
     img = screenshot(chromium, page, tmp_path / f"{robot}.png", tmp_path)
     assert img.shape == (768, 1024, 3)

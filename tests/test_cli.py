@@ -70,7 +70,7 @@ def test_default_demo_headless_subprocess(tmp_path):
     """
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     r = subprocess.run(
-        [sys.executable, "-m", "manipquat.cli", "demo", "--duration", "0.5"],
+        [sys.executable, "-m", "manipquat.cli", "demo", "--duration", str(DURATION)],
         cwd=tmp_path,
         env=env,
         stdin=subprocess.DEVNULL,

@@ -65,12 +65,14 @@ def _closed_loop_ivp(program, frame, k, l, lam0, omega0_body, t_eval):
     return err, mu0, dmu0, sol.y[7], sol.y[8]
 
 
+#: Every program in both frames with scalar gains, and quaternion gains (a separate branch
+#: of the law) in both frames on the paper's chain: each program, frame and gain form once.
 CASES = [
     (prog, frame, gains)
     for prog in ("euler_turn", "precessing_spin", "paper_chain")
     for frame in ("body", "inertial")
     for gains in ("scalar", "quaternion")
-    if not (gains == "quaternion" and prog == "euler_turn")
+    if gains == "scalar" or prog == "paper_chain"
 ]
 
 
@@ -162,10 +164,11 @@ def test_body_law_matches_2_14_by_hand():
 @pytest.mark.parametrize("frame", ["body", "inertial"])
 def test_simulator_matches_closed_form_at_1ms(frame):
     """simulate() (law inside the RK4 stages, states part of the simulated state), dt = 1 ms:
-    max |error − closed form| <= 1e-8 over 10 s.
+    max |error − closed form| <= 1e-8 over 7 s, while the error falls from 1.15 rad below
+    1e-3 rad (the largest deviation, ~1e-13, comes at t ≈ 1.2 s: a 10-s run gives the same).
     """
     ctrl = OrientationController(programs()["paper_chain"], K, L, frame=frame)
-    r = simulate(RigidBody(), ctrl, LAM0, OMEGA0, duration=T_END, dt=1e-3)
+    r = simulate(RigidBody(), ctrl, LAM0, OMEGA0, duration=7.0, dt=1e-3)
     assert r.deviation() <= 1e-8
     assert np.isfinite(r.eps).all() and r.error_angle[-1] < 1e-3
 
@@ -173,6 +176,9 @@ def test_simulator_matches_closed_form_at_1ms(frame):
 def test_sampled_controller_is_first_order():
     """The stateful controller in a sampled loop (ZOH) follows the prediction to O(dt):
     halving the control period roughly halves the deviation (measured: see docs/accuracy).
+
+    The largest deviation comes during the transient (t ≈ 1.2 s at both periods), so 3 s
+    give the same two figures, to the last bit, as 10 s.
     """
     devs = []
     for cdt in (2e-3, 1e-3):
@@ -182,7 +188,7 @@ def test_sampled_controller_is_first_order():
             ctrl,
             LAM0,
             OMEGA0,
-            duration=T_END,
+            duration=3.0,
             dt=cdt / 4,
             mode="sampled",
             control_dt=cdt,

@@ -31,6 +31,8 @@ from manipquat.exceptions import ConfigError
 
 #: A short, coarse configuration for the tests (dt = 10 ms, 6 s).
 CFG = HarnessConfig(duration=6.0, duration_sensors=6.0, dt=0.01)
+#: Shorter still, for the fairness checks (records and noise draws, not responses).
+FAIR = HarnessConfig(duration=2.0, duration_sensors=2.0, dt=0.01)
 
 
 def _runs(case, cfg=CFG, laws=MAIN_LAWS):
@@ -47,9 +49,10 @@ def _runs(case, cfg=CFG, laws=MAIN_LAWS):
 )
 def test_every_law_gets_the_same_plant_limits_sensors_and_step(case):
     """The recorded harness (plant, limits, q0, q̇0, λ°(0), dt, mode, control period, sensor
-    model) is identical for every law, and so is the gyro-noise sequence each law received.
+    model) is identical for every law, and so is the gyro-noise sequence each law received
+    (2-s runs: what is compared does not depend on the duration).
     """
-    runs = _runs(case)
+    runs = _runs(case, FAIR)
     ref = json.dumps(runs["chelnokov"].harness, sort_keys=True)
     for law, r in runs.items():
         assert json.dumps(r.harness, sort_keys=True) == ref, law
@@ -57,13 +60,13 @@ def test_every_law_gets_the_same_plant_limits_sensors_and_step(case):
     if case.sensor == "noise":
         assert h["simulate"]["mode"] == "sampled" and h["sensor"]["noise_std"] > 0
         draws = [r.noise_draws for r in runs.values()]
-        assert draws[0].shape == (round(CFG.duration_sensors / CFG.control_dt), 3)
+        assert draws[0].shape == (round(FAIR.duration_sensors / FAIR.control_dt), 3)
         for d in draws[1:]:
             np.testing.assert_array_equal(d, draws[0])
     if case.limits:
-        assert h["limits"]["accel_limit"] == [CFG.accel_limit_wrist] * 3
+        assert h["limits"]["accel_limit"] == [FAIR.accel_limit_wrist] * 3
         for r in runs.values():  # the limit is really enforced on every law's run
-            assert np.abs(r.result.ddq).max() <= CFG.accel_limit_wrist * (1 + 1e-12)
+            assert np.abs(r.result.ddq).max() <= FAIR.accel_limit_wrist * (1 + 1e-12)
 
 
 def test_setup_is_law_blind_and_the_sensor_only_corrupts_the_controller():
@@ -101,11 +104,12 @@ def test_invariance_residual_chelnokov_at_integrator_precision_others_as_measure
     """Same μ0, μ0' under the fixed- and the varying-axis program (rigid body, 90° + rate):
     Chelnokov's residual max|θ1 − θ2| is at integrator precision (< 1e-7 rad at dt = 10 ms,
     and it falls ~16x when dt halves: RK4); the TSID-form log-PD's residual is reported as
-    measured (> 1e-3 rad: its feedforward lacks −ω×ω_d).
+    measured (> 1e-3 rad: its feedforward lacks −ω×ω_d). Both residuals are reached within
+    the first 2 s, so 3-s runs give the figures of 6-s runs.
     """
     res = {}
     for dt in (0.01, 0.005):
-        cfg = HarnessConfig(duration=6.0, dt=dt)
+        cfg = HarnessConfig(duration=3.0, dt=dt)
         case = Case("angles", 90.0, rate_error=True)
         pair = (case, Case("angles", 90.0, rate_error=True, program="varying"))
         runs = [
@@ -157,11 +161,12 @@ def test_path_length_exposes_unwinding():
 def test_peak_matching_equalizes_peak_eps():
     """Bisection on ω_n (ζ fixed) makes the geometric law's peak |ε| on the reference
     maneuver equal Chelnokov's (to 1e-4 relative); the bandwidth-matched gains differ.
+    18 halvings of [ω_n/16, 16 ω_n] (in log ω_n) leave ~2e-5.
     """
     cfg = HarnessConfig(duration=4.0, dt=0.01)
     target = run_case("chelnokov", PEAK_REFERENCE, cfg).metrics.peak_eps
     base = run_case("geometric-so3", PEAK_REFERENCE, cfg).metrics.peak_eps
-    wn = peak_matched_omega_n("geometric-so3", cfg, target=target, iters=24)
+    wn = peak_matched_omega_n("geometric-so3", cfg, target=target, iters=18)
     got = run_case("geometric-so3", PEAK_REFERENCE, cfg, omega_n=wn).metrics.peak_eps
     assert abs(got / target - 1.0) < 1e-4
     assert abs(base / target - 1.0) > 0.1 and wn > cfg.omega_n

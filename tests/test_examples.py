@@ -12,10 +12,10 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 CASES = {
-    "rigid_body_strapdown.py": ["--duration", "1.0"],
-    "wrist_meshcat.py": ["--duration", "1.0", "--no-browser", "--out-dir", "{tmp}"],
-    "ur5_and_wrist.py": ["--duration", "0.5"],
-    "control_loop_1khz.py": ["--duration", "1.0"],
+    "rigid_body_strapdown.py": ["--duration", "0.3"],
+    "wrist_meshcat.py": ["--duration", "0.3", "--no-browser", "--out-dir", "{tmp}"],
+    "ur5_and_wrist.py": ["--duration", "0.2"],
+    "control_loop_1khz.py": ["--duration", "0.3"],
     "compare_pinocchio_analytic.py": ["--samples", "50"],
 }
 

@@ -18,6 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from cases import bias_steady_angle
 from manipquat import (
     ConstantOrientation,
     OrientationController,
@@ -88,8 +89,11 @@ def test_noise_free_loop_matches_the_closed_form(case, frame):
     st.integers(0, 2**31),
 )
 def test_noisy_loop_stays_finite_and_bounded(case, noise, bias, onoise, delay, seed):
-    """With gyro noise, bias, orientation noise and delay in range: no non-finite value, and
-    the error stays bounded and ends small (< 0.1 rad after 8 s).
+    """With gyro noise, bias, orientation noise and delay in range: no non-finite value, no
+    recovery, and the error ends small: within 0.1 rad of the steady error θ_b that the bias
+    alone causes (docs/robustness.md, B; θ_b reaches 0.14 rad in this range, so a bare
+    0.1-rad bound does not hold there). The plant takes one RK4 step per 10-ms hold (its
+    own error, ~1e-8 rad, is far below what is asserted).
     """
     prog, k, l, lam0, w0 = case
     ctrl = OrientationController(prog, k, l)
@@ -106,13 +110,13 @@ def test_noisy_loop_stays_finite_and_bounded(case, noise, bias, onoise, delay, s
         lam0,
         w0,
         duration=8.0,
-        dt=5e-3,
+        dt=1e-2,
         mode="sampled",
         control_dt=1e-2,
         sensors=sm,
     )
     assert np.isfinite(r.mu).all() and np.isfinite(r.eps).all()
-    assert r.error_angle[-1] < 0.1
+    assert r.error_angle[-1] < bias_steady_angle(np.full(3, bias), k, l) + 0.1
     assert r.n_recoveries == 0
 
 

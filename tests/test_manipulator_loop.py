@@ -19,9 +19,10 @@ from manipquat.programs import RotationChain
 @pytest.mark.parametrize("frame", ["body", "inertial"])
 def test_wrist_closed_loop_is_exact(frame):
     """Wrist, law (2.14) (Variant 1) or (2.15) (Variant 2), joint sensors through Pinocchio:
-    max |μ − closed form of (2.2)| (or |μ* − (2.3)|) <= 1e-8 over 10 s, with |cos β| > 0.3."""
+    max |μ − closed form of (2.2)| (or |μ* − (2.3)|) <= 1e-8 over 10 s, with |cos β| > 0.3.
+    RK4 at 2 ms: its error here is ~5e-13 (~3e-14 at 1 ms), far below the bound either way."""
     plant, ctrl, q0, dq0 = build_scenario("wrist", "turn", frame=frame)
-    r = mq.simulate(plant, ctrl, q0, dq0, duration=10.0, dt=1e-3)
+    r = mq.simulate(plant, ctrl, q0, dq0, duration=10.0, dt=2e-3)
     assert np.abs(np.cos(r.q[:, 1])).min() > 0.3
     assert r.deviation() <= 1e-8
     assert not r.limit_flags.any()
@@ -29,10 +30,13 @@ def test_wrist_closed_loop_is_exact(frame):
 
 
 def test_wrist_closed_loop_with_gyro_is_exact():
-    """Wrist with a simulated end-link gyro: (3.1)-(3.3) with the joint rates from Remark 6."""
+    """Wrist with a simulated end-link gyro: (3.1)-(3.3) with the joint rates from Remark 6
+    follow the closed form to 1e-8 over 3 s (the largest deviation, ~3e-14, comes at
+    t ≈ 2.6 s; a 6-s run gives the same figure).
+    """
     plant, ctrl0, q0, dq0 = build_scenario("wrist", "turn")
     ctrl = mq.OrientationController(ctrl0.program, 4.0, 8.0, mode="strapdown")
-    r = mq.simulate(plant, ctrl, q0, dq0, duration=6.0, dt=1e-3, sensor="gyro")
+    r = mq.simulate(plant, ctrl, q0, dq0, duration=3.0, dt=1e-3, sensor="gyro")
     assert r.deviation() <= 1e-8
 
 
@@ -74,37 +78,30 @@ class _Bump:
         )
 
 
-def test_wrist_through_gimbal_lock_is_survived():
-    """A program that drives β to 87° and back: every value finite, |q̈| within the acceleration
-    limits, one SingularityWarning, and the error converges once the program leaves."""
-    m = mq.Manipulator.wrist()
-    q0 = np.zeros(3)
-    prog = RotationChain([[0.0, 1.0, 0.0]], [_Bump(math.radians(87.0), 5.0)])
-    ctrl = mq.OrientationController(prog, 4.0, 8.0)
-    with warnings.catch_warnings(record=True) as w:
-        warnings.simplefilter("always")
-        r = mq.simulate(m, ctrl, q0, None, duration=12.0, dt=1e-3)
-    sing = [x for x in w if issubclass(x.category, SingularityWarning)]
-    assert len(sing) >= 1
-    for name in ("q", "dq", "ddq", "eps", "mu", "tensor", "omega0"):
-        assert np.isfinite(getattr(r, name)).all(), name
-    assert (np.abs(r.ddq) <= np.asarray(m.accel_limit) + 1e-12).all()
-    assert np.abs(r.q[:, 1]).max() > math.radians(80.0)  # it really went near β = 90°
-    assert r.singularity.min() < m.singularity_threshold
-    assert r.error_angle[-1] < 1e-3
-    np.testing.assert_allclose(Q.angle(Q.mul(r.lam[-1], Q.conj(r.lam_prog[-1]))), r.error_angle[-1])
-
-
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
-def test_damped_steps_are_not_linear(mode, tmp_path):
-    """Through gimbal lock the ε → q̈ map is damped: those steps are flagged ``damped`` and not
-    ``linear`` (the designed error dynamics do not hold); the flags survive save/load."""
+def test_wrist_through_gimbal_lock_is_survived(mode, tmp_path):
+    """A program that drives β to 89.9° and back within 5 s, in the continuous and the sampled
+    loop. Survived: every value finite, |q̈| within the acceleration limits, a
+    SingularityWarning, and the error below 1e-3 rad at 6 s, once the program has left.
+    Flagged: through gimbal lock the ε → q̈ map is damped, so those steps are flagged
+    ``damped`` and not ``linear`` (the designed error dynamics do not hold), and the flags
+    survive save/load.
+
+    One run per mode shows both properties.
+    """
     m = mq.Manipulator.wrist()
     prog = RotationChain([[0.0, 1.0, 0.0]], [_Bump(math.radians(89.9), 5.0)])
     ctrl = mq.OrientationController(prog, 4.0, 8.0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SingularityWarning)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
         r = mq.simulate(m, ctrl, np.zeros(3), None, duration=6.0, dt=2e-3, mode=mode)
+    assert [x for x in w if issubclass(x.category, SingularityWarning)]
+    for name in ("q", "dq", "ddq", "eps", "mu", "tensor", "omega0"):
+        assert np.isfinite(getattr(r, name)).all(), name
+    assert (np.abs(r.ddq) <= np.asarray(m.accel_limit) + 1e-12).all()
+    assert np.abs(r.q[:, 1]).max() > math.radians(89.0)  # it really went to β ≈ 90°
+    assert r.error_angle[-1] < 1e-3
+    np.testing.assert_allclose(Q.angle(Q.mul(r.lam[-1], Q.conj(r.lam_prog[-1]))), r.error_angle[-1])
     assert r.singularity.min() < m.singularity_threshold
     assert r.damped.any() and r.n_damped == r.meta["n_damped"] > 0
     assert not r.linear[r.damped].any()

@@ -306,7 +306,7 @@ def test_unsorted_times():
 
 
 def test_straight_line_minimum_tensor():
-    """Zero rate error: μ moves on a straight line and min |λ| = |cos(θ/4)| (EQUATIONS §5)."""
+    """Zero rate error: μ moves on a straight line and min |λ| = |cos(θ/4)| (docs/equations.md §4.2)."""
     theta = np.deg2rad(270.0)
     mu0 = np.array([np.cos(theta / 2), 0.0, np.sin(theta / 2), 0.0])
     res = rs.error_response(mu0, np.zeros(4), 4.0, 8.0, np.linspace(0, 3, 30001))

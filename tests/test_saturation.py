@@ -144,9 +144,11 @@ def test_continuous_mode_recovers_too():
 
 
 def test_no_limits_means_linear_everywhere():
-    """Without limits every step is flagged linear and health stays at the integrator level."""
+    """Without limits every step is flagged linear and health stays at the integrator level
+    (2.5 s: the transient, where the deviation from the closed form peaks at t ≈ 1.2 s).
+    """
     ctrl = OrientationController(programs()["paper_chain"], K, L)
-    r = simulate(RigidBody(), ctrl, LAM0, OMEGA0, duration=5.0, dt=2e-3)
+    r = simulate(RigidBody(), ctrl, LAM0, OMEGA0, duration=2.5, dt=2e-3)
     assert r.linear.all() and r.n_saturated == 0 and r.n_recoveries == 0
     assert np.nanmax(r.health) < 1e-9
     assert len(r.meta["anchors"]) == 1

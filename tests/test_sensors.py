@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from cases import LAM0, OMEGA0, K, L, programs
+from cases import LAM0, OMEGA0, K, L, bias_steady_angle, programs
 from manipquat import ConstantOrientation, Manipulator, OrientationController, RigidBody, simulate
 from manipquat import quaternion as Q
 from manipquat.exceptions import ConfigError, ManipQuatError
@@ -31,17 +31,6 @@ TARGET = Q.from_axis_angle([0.0, 0.0, 1.0], 0.3)
 WRIST_PROG = RotationChain(
     [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [Sinusoid(0.6, 0.8), Sinusoid(0.4, 1.1, 0.3)]
 )
-
-
-def bias_steady_angle(b: np.ndarray, k: float, l: float) -> float:
-    """Steady error angle under a constant gyro bias b (docs/robustness.md, derivation B).
-
-    Equilibrium of the body law with the body at rest and the gyro reading b:
-    vect(λ̄⁺∘λ°) = (k|λ|/(2l)) b and scal(λ̄⁺∘λ°) = |λ|(1 − |b|²/(2l)), so
-    tan(θ/2) = (k|b|/(2l)) / (1 − |b|²/(2l)).
-    """
-    nb = float(np.linalg.norm(b))
-    return 2.0 * math.atan2(k * nb / (2.0 * l), 1.0 - nb * nb / (2.0 * l))
 
 
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
@@ -97,7 +86,13 @@ def _fault_run(faults, **kw):
     )
 
 
-def test_dropout_spike_and_flip_are_rejected_or_absorbed():
+@pytest.fixture(scope="module")
+def clean_run():
+    """The fault-free run of ``_fault_run`` (an all-off SensorModel), shared by two tests."""
+    return _fault_run([])
+
+
+def test_dropout_spike_and_flip_are_rejected_or_absorbed(clean_run):
     """50 ms of NaN samples, an attitude/rate spike and a 200 ms sign flip: the run completes,
     exactly the 12 dropout ticks + 1 spike tick are rejected (the flip is absorbed, not
     rejected), and afterwards the error is back on the closed-form prediction
@@ -109,7 +104,7 @@ def test_dropout_spike_and_flip_are_rejected_or_absorbed():
         Fault("flip", 3.001, 0.2),
     ]
     r = _fault_run(faults)
-    clean = _fault_run([])
+    clean = clean_run
     assert np.isfinite(r.eps).all() and np.isfinite(r.mu).all()
     assert r.n_rejected == 13 == r.meta["n_rejected"]
     rej = np.flatnonzero(r.rejected)
@@ -156,9 +151,9 @@ def test_noisy_sensors_are_seeded_and_degrade_gracefully():
     assert not np.array_equal(runs[0].eps, runs[2].eps)
 
 
-def test_zero_sensor_model_is_the_ideal_loop():
+def test_zero_sensor_model_is_the_ideal_loop(clean_run):
     """SensorModel() with every effect off gives the ideal sampled loop to 1e-12."""
-    a = _fault_run([])
+    a = clean_run
     ctrl = OrientationController(programs()["paper_chain"], K, L)
     b = simulate(
         RigidBody(), ctrl, LAM0, OMEGA0, duration=6.0, dt=2e-3, mode="sampled", control_dt=4e-3

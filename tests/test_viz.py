@@ -45,14 +45,15 @@ def test_replay_triads_follow_the_run(robot):
     the run's true orientation λ⁺ (from the robot's displayed forward kinematics, compared with
     the recorded λ⁺ up to sign) and the program triad shows λ°.
     """
-    run, _, plant = demos.run_demo(robot, duration=1.0)
+    duration = 0.5  # [s]: 11 key frames at 20 fps
+    run, _, plant = demos.run_demo(robot, duration=duration)
     scene, window = viz.offline_scene(plant)
     fps = 20.0
     scene.play(run, fps, play=False)
     tracks = animation_tracks(window)
     actual = tracks["/meshcat/manipquat/actual"]
     program = tracks["/meshcat/manipquat/program"]
-    n = math.floor(1.0 * fps) + 1
+    n = math.floor(duration * fps) + 1
     assert actual["_fps"] == fps and actual["_times"] == list(range(n))
     idx = scene.frame_indices(run, fps)
     np.testing.assert_allclose(run.t[idx] - run.t[0], np.arange(n) / fps, atol=0.6e-3)
