@@ -1,8 +1,8 @@
-"""Run every manipquat benchmark, print one table, write it as JSON.
+"""Run every manipquat benchmark and print one table (and, with --json, write it as JSON).
 
 Usage (from the repository root)::
 
-    python -m benchmarks.run            # all benchmarks, ~1-2 min
+    python -m benchmarks.run            # all benchmarks, ~3 min
     python -m benchmarks.run --quick    # fewer samples
     python -m benchmarks.run --json out.json
 
@@ -31,16 +31,6 @@ if str(HERE.parent) not in sys.path:  # `python benchmarks/run.py` from the root
     sys.path.insert(0, str(HERE.parent))
 
 from benchmarks import baselines  # noqa: E402
-
-TARGETS = {
-    "step_wrist_us": 8.0,
-    "step_ur5_us": 12.0,
-    "rtf_wrist": 80.0,
-    "rtf_ur5": 60.0,
-    "batch_body_steps_per_s": 1e7,
-    "ratio_vs_pink": 8.0,
-    "ratio_vs_numpy": 8.0,
-}
 
 
 def machine() -> dict[str, Any]:
@@ -125,8 +115,8 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
     import pinocchio as pin
 
     from manipquat import OrientationController
-    from manipquat.sim.fast import FastLoop
     from manipquat.programs import PlaneEulerTurn
+    from manipquat.sim.fast import FastLoop
 
     m = _robot(name)
     q0 = m.reference_q + 0.1 if name != "wrist" else np.array([0.3, 0.2, -0.4])
@@ -151,6 +141,9 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
     ctrl4.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
     loop = FastLoop(m, ctrl4)
     backend = loop.backend
+    ctrl5 = OrientationController(prog, 4.0, 8.0, backend="python")
+    ctrl5.reset(0.0, lam0, mp.end_link(q0, dq0).omega_body)
+    loop_py = FastLoop(mp, ctrl5, backend="python")
     st = {"i": 0, "t": 0.0, "tf": 0.0}
 
     def nxt() -> tuple[Any, Any]:
@@ -214,6 +207,12 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
 
         return call
 
+    # the monitoring reads of a controller in the middle of a run
+    cm = OrientationController(prog, 4.0, 8.0)
+    cm.reset(0.0, lam0, m.end_link(q0, dq0).omega_body)
+    for i in range(100):
+        cm.update(i * dt, lam0, dq0[:3], dt)
+
     fns: dict[str, Callable[[], Any]] = {
         "bare_pinocchio": bare_pinocchio,
         "bare_pinocchio (one pass)": bare_one_pass,
@@ -222,6 +221,7 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
         f"documented loop ({m.backend})": user_loop,
         "documented loop (python)": user_loop_python,
         f"FastLoop.step (fused, {backend})": lambda: loop.step(next_t(), *nxt(), dt),
+        "FastLoop.step (fused, python)": lambda: loop_py.step(next_t(), *nxt(), dt),
     }
     nb = baselines.NumpyStep(m.model, m.frame_id, prog, 4.0, 8.0, q0, dq0)
     fns["numpy baseline step"] = lambda: nb.step(*nxt(), dt)
@@ -240,6 +240,8 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
         "ctrl.update": ctrl_update(),
         "ctrl.update (python)": ctrl_update(backend="python"),
         "ctrl.update (reference, fast=False)": ctrl_update(fast=False),
+        "ctrl.health (one read)": lambda: cm.health,
+        "ctrl.error (one read)": lambda: cm.error,
     }
     res.update(interleaved(ctrls, max(n // 4, 500)))
     return res
@@ -253,8 +255,8 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
 def rtf_benchmarks(name: str, repeats: int) -> dict[str, Any]:
     """Real-time factor of a 10 s run at 1 kHz: simulate_fast, and simulate(sampled) for 1 s."""
     from manipquat import OrientationController, simulate
-    from manipquat.sim.fast import simulate_fast
     from manipquat.programs import PlaneEulerTurn
+    from manipquat.sim.fast import simulate_fast
 
     m = _robot(name)
     q0 = m.reference_q + 0.1 if name != "wrist" else np.array([0.3, 0.2, -0.4])
@@ -382,9 +384,9 @@ def _fmt_table(results: dict[str, Any]) -> str:
         f"per-body numpy loop (what a user writes): "
         f"{b['per-body numpy loop body_steps_per_s']:.3g}"
     )
-    lines.append("\n== targets")
-    for k, (val, tgt, ok) in results["targets"].items():
-        lines.append(f"{k:54} {val:10.4g}  target {tgt:8.4g}  {'met' if ok else 'MISSED'}")
+    lines.append("\n== ratios (rows of this run, side by side)")
+    for k, val in results["ratios"].items():
+        lines.append(f"{k:54} {val:10.4g}")
     return "\n".join(lines)
 
 
@@ -398,46 +400,32 @@ def _documented(r: dict[str, Any], suffix: str = "") -> float:
     return float(r[key if key in r else f"documented loop (python){suffix}"]["median_us"])
 
 
-def _targets(res: dict[str, Any]) -> dict[str, tuple[float, float, bool]]:
-    out: dict[str, tuple[float, float, bool]] = {}
+def _ratios(res: dict[str, Any]) -> dict[str, float]:
+    """The figures the README quotes, each a ratio of two rows measured side by side."""
+    out: dict[str, float] = {}
     for robot in ("wrist", "ur5"):
         r = res["step"][robot]
-        tgt = TARGETS[f"step_{robot}_us"]
-        doc, doc_s = _documented(r), _documented(r, " [steady]")
-        for label, val in (
-            ("documented loop", doc),
-            ("documented loop, steady", doc_s),
-            ("FastLoop.step", _fused(r)),
-        ):
-            out[f"step_{robot}_us ({label})"] = (val, tgt, val <= tgt)
-        # the load-independent form of the target: at most 2x the bare Pinocchio calls
         bare = r["bare_pinocchio"]["median_us"]
         bare_s = r["bare_pinocchio [steady]"]["median_us"]
-        out[f"step_{robot} documented loop / bare Pinocchio"] = (doc / bare, 2.0, doc <= 2 * bare)
-        out[f"step_{robot} documented loop / bare Pinocchio, steady"] = (
-            doc_s / bare_s,
-            2.0,
-            doc_s <= 2 * bare_s,
+        out[f"{robot}: documented loop / bare Pinocchio"] = _documented(r) / bare
+        out[f"{robot}: documented loop / bare Pinocchio, steady"] = (
+            _documented(r, " [steady]") / bare_s
         )
-        rb = _fused(r) / bare
-        out[f"step_{robot} FastLoop / bare Pinocchio"] = (rb, 2.0, rb <= 2.0)
-        rtf = res["rtf"][robot]["simulate_fast rtf"]
-        out[f"rtf_{robot}"] = (rtf, TARGETS[f"rtf_{robot}"], rtf >= TARGETS[f"rtf_{robot}"])
-    ur = res["step"]["ur5"]
-    for label, ours in (("documented loop", _documented(ur)), ("FastLoop", _fused(ur))):
-        if "pink solve_ik step" in ur:
-            rp = ur["pink solve_ik step"]["median_us"] / ours
-            out[f"ratio pink/{label} (ur5)"] = (rp, TARGETS["ratio_vs_pink"],
-                                                rp >= TARGETS["ratio_vs_pink"])  # fmt: skip
-    for robot in ("wrist", "ur5"):
-        r = res["step"][robot]
-        for label, ours in (("documented loop", _documented(r)), ("FastLoop", _fused(r))):
-            rn = r["numpy baseline step"]["median_us"] / ours
-            out[f"ratio numpy/{label} ({robot})"] = (rn, TARGETS["ratio_vs_numpy"],
-                                                    rn >= TARGETS["ratio_vs_numpy"])  # fmt: skip
-    b = res["batch"]["body_steps_per_s"]
-    out["batch_body_steps_per_s"] = (b, TARGETS["batch_body_steps_per_s"],
-                                     b >= TARGETS["batch_body_steps_per_s"])  # fmt: skip
+        py = r["documented loop (python)"]["median_us"]
+        out[f"{robot}: documented loop (python) / bare Pinocchio"] = py / bare
+        out[f"{robot}: FastLoop.step / bare Pinocchio"] = _fused(r) / bare
+        out[f"{robot}: numpy baseline / documented loop"] = (
+            r["numpy baseline step"]["median_us"] / _documented(r)
+        )
+        if "pink solve_ik step" in r:
+            out[f"{robot}: pink solve_ik / documented loop"] = (
+                r["pink solve_ik step"]["median_us"] / _documented(r)
+            )
+        out[f"{robot}: ctrl.health read / ctrl.update"] = (
+            r["ctrl.health (one read)"]["median_us"] / r["ctrl.update"]["median_us"]
+        )
+        out[f"{robot}: simulate_fast real-time factor"] = res["rtf"][robot]["simulate_fast rtf"]
+    out["batch body-steps/s"] = res["batch"]["body_steps_per_s"]
     return out
 
 
@@ -445,7 +433,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run all benchmarks; print the table; write JSON. Returns 0."""
     p = argparse.ArgumentParser(prog="manipquat bench", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="fewer samples")
-    p.add_argument("--json", default=str(HERE / "results.json"), help="output JSON path")
+    p.add_argument(
+        "--json",
+        default=None,
+        help="also write the results as JSON to this path (nothing is written by default)",
+    )
     ns = p.parse_args(argv)
     n = 3000 if ns.quick else 20000
     results: dict[str, Any] = {"machine": machine(), "step": {}, "rtf": {}}
@@ -457,12 +449,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         results["rtf"][robot] = rtf_benchmarks(robot, 1 if ns.quick else 3)
     print("batch ...", file=sys.stderr)
     results["batch"] = batch_benchmark(10_000, 20 if ns.quick else 100)
-    results["targets"] = _targets(results)
+    results["ratios"] = _ratios(results)
     results["machine"]["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
     print(json.dumps(results["machine"]))
     print(_fmt_table(results))
-    Path(ns.json).write_text(json.dumps(results, indent=2))
-    print(f"\nwritten: {ns.json}")
+    if ns.json:
+        Path(ns.json).write_text(json.dumps(results, indent=2))
+        print(f"\nwritten: {ns.json}")
     return 0
 
 

@@ -572,18 +572,22 @@ def test_unknown_front_door_name_raises_attribute_error():
 # ---------------------------------------------------------------------------
 
 
-@pytest.mark.xfail(
-    reason="the restructure of the largest modules is in progress (today over the bound: "
-    "control/controller.py, robot/manipulator.py, sim/simulate.py, cli/compare.py)",
-    strict=False,
-)
+#: modules allowed over MAX_MODULE_LINES, with the reason (the test fails once one is short enough)
+LONG_MODULES = {
+    # the comparison tool behind `manipquat compare` (harness + report writer), not library code
+    "manipquat/cli/compare.py": "split the report writer from the harness",
+}
+
+
 def test_no_module_is_too_long():
-    """No module of the package exceeds MAX_MODULE_LINES lines (a guard against regrowth)."""
+    """No module of the package exceeds MAX_MODULE_LINES lines (a guard against regrowth), except
+    the ones listed in LONG_MODULES, each of which must still need its place on the list."""
     sizes = {
-        str(p.relative_to(SRC)): len(p.read_text(encoding="utf-8").splitlines())
+        p.relative_to(SRC).as_posix(): len(p.read_text(encoding="utf-8").splitlines())
         for p in module_files(SRC).values()
     }
-    assert {p: n for p, n in sizes.items() if n > MAX_MODULE_LINES} == {}
+    long = {p: n for p, n in sizes.items() if n > MAX_MODULE_LINES}
+    assert set(long) == set(LONG_MODULES), long
 
 
 #: a reference to the verified formula sheet kept outside the repository (built from pieces so

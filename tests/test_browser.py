@@ -30,6 +30,9 @@ FLAGS = [
     "--disable-component-update",
     "--no-first-run",
     "--disable-sync",
+    # each frame is composited before the next draw: same screenshot, and fewer hung attempts
+    # (1 in 60 against 6 in 59 without it, on the UR5 replay on a 2-core machine)
+    "--run-all-compositor-stages-before-draw",
 ]
 
 
@@ -57,11 +60,10 @@ def screenshot(
     """Headless Chromium's screenshot of ``page``.
 
     Headless Chromium now and then hangs (seen in CI: no output for 120 s, where a
-    screenshot normally takes 3–12 s; on a 2-core machine 3 attempts in 78 hung, none of
-    them after writing the screenshot). A hung attempt is killed with its whole process
-    group (no orphaned renderer left behind) after ``timeout`` (2.5x the slowest normal
-    attempt seen) and retried with a fresh profile. What is asserted about the picture
-    does not change.
+    screenshot normally takes 3–12 s, and up to 20 s on a loaded 2-core machine). A hung
+    attempt keeps its GPU process busy and never writes the screenshot; it is killed with
+    its whole process group (no orphaned renderer left behind) after ``timeout`` and
+    retried with a fresh profile. What is asserted about the picture does not change.
     """
     why = ""
     for k in range(attempts):

@@ -190,7 +190,7 @@ def test_progress_bar_only_for_long_runs():
 
 
 def test_compare_is_delegated_to_its_module(capsys):
-    """`manipquat compare` reaches manipquat.compare.main: its --help works, bad options exit 2."""
+    """`manipquat compare` reaches manipquat.cli.compare.main: its --help works, bad options exit 2."""
     from manipquat.cli import main
 
     assert main(["compare", "--help"]) == 0

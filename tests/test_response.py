@@ -1,4 +1,4 @@
-"""Tests of manipquat.response: closed form of (2.2)/(2.3), initial error, gain helpers.
+"""Tests of manipquat.paper.response: closed form of (2.2)/(2.3), initial error, gain helpers.
 
 References: scipy's solve_ivp (DOP853, rtol 1e-12) and scipy.linalg.expm on 8-state
 matrices built here from an independent Hamilton product, a 50-digit ``decimal``

@@ -1,6 +1,6 @@
 """Saturation and the ω0 runaway (issue 5, items 2 and 3).
 
-References: the unsaturated law (:func:`manipquat.laws.body_frame`) for the
+References: the unsaturated law (:func:`manipquat.paper.laws.body_frame`) for the
 direction of a scaled command, the closed form of (2.2) for the error after
 the limits stop binding, and the same run with recovery switched off.
 """

@@ -1,4 +1,4 @@
-"""Tests of manipquat.tracking: error quaternions, rate errors and error equations.
+"""Tests of manipquat.paper.tracking: error quaternions, rate errors and error equations.
 
 Error quaternions (1.3), (1.4), rate errors (1.9), (1.10) and the error equations
 (1.13)-(1.22), checked by finite differences along simulated motions.

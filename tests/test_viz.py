@@ -87,7 +87,7 @@ def test_html_export_is_standalone_and_autoplays(tmp_path):
 
 
 def test_meshcat_is_not_imported_by_the_package():
-    """Importing manipquat, manipquat.viz and manipquat.plots imports neither meshcat nor matplotlib."""
+    """Importing manipquat, manipquat.viz and manipquat.viz.plots imports neither meshcat nor matplotlib."""
     code = (
         "import sys, manipquat, manipquat.viz, manipquat.viz.plots, manipquat.cli; "
         "print('meshcat' in sys.modules, 'matplotlib' in sys.modules)"

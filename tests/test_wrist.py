@@ -1,7 +1,7 @@
 """The analytic wrist formulas (3.7)–(3.11) and Remark 6 against Pinocchio.
 
 The reference is Pinocchio on ``urdf/wrist3r.urdf``, called directly here (not
-through :mod:`manipquat.manipulator`), at 1000 seeded random states with
+through :mod:`manipquat.robot`), at 1000 seeded random states with
 |cos β| >= 0.05, q̇ ∈ [−2, 2] rad/s, q̈ ∈ [−5, 5] rad/s².
 """
 

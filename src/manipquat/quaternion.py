@@ -15,7 +15,7 @@ Quaternions need not be unit: the paper's λ is deliberately not normalized.
 :func:`rotate`, :func:`angle`) use the attitude of ``q / |q|``.
 
 Pinocchio and Eigen store quaternions as (x, y, z, w). This module never does:
-the one conversion lives in :mod:`manipquat.manipulator`, which crosses through
+the one conversion lives in :mod:`manipquat.robot`, which crosses through
 rotation matrices.
 
 The public functions validate their arguments (finite values, trailing

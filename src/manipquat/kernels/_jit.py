@@ -24,11 +24,15 @@ import numpy as np
 
 from ..exceptions import ConfigError
 
-numba: Any
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a runtime dependency
-    numba = None
+#: ``MANIPQUAT_DISABLE_NUMBA=1`` runs every kernel as plain Python and does not import numba
+DISABLED: bool = os.environ.get("MANIPQUAT_DISABLE_NUMBA", "") == "1"
+
+numba: Any = None
+if not DISABLED:
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a runtime dependency
+        numba = None
 
 __all__ = [
     "BACKENDS",
@@ -42,7 +46,7 @@ __all__ = [
 ]
 
 #: numba is importable and not switched off by ``MANIPQUAT_DISABLE_NUMBA=1``
-HAVE_NUMBA: bool = numba is not None and os.environ.get("MANIPQUAT_DISABLE_NUMBA", "") != "1"
+HAVE_NUMBA: bool = numba is not None
 
 #: the accepted ``backend=`` values of every class that runs kernels
 BACKENDS = ("auto", "numba", "python")

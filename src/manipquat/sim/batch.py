@@ -72,7 +72,7 @@ def _rows(x: Any, name: str, n: int, width: int | None) -> FloatArray:
 
 
 class PlaneEulerTurnBatch:
-    """N :class:`~manipquat.program.PlaneEulerTurn` programs with per-body parameters.
+    """N :class:`~manipquat.programs.PlaneEulerTurn` programs with per-body parameters.
 
     λ°_i(t) = λ_s,i ∘ exp(n_i θ_i(t)/2), θ_i = Θ_i s((t − t0_i)/T_i) with the quintic
     s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (rest before t0_i, at the target after t0_i + T_i).

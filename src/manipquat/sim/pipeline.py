@@ -26,17 +26,17 @@ def _check_models(
 ) -> tuple[SensorModel | None, ActuatorModel | None, Disturbance | None]:
     if sensors is not None and not isinstance(sensors, SensorModel):
         raise ConfigError(
-            f"sensors: expected a manipquat.sensors.SensorModel or None, got "
+            f"sensors: expected a manipquat.sim.sensors.SensorModel or None, got "
             f"{type(sensors).__name__}"
         )
     if actuator is not None and not isinstance(actuator, ActuatorModel):
         raise ConfigError(
-            f"actuator: expected a manipquat.sensors.ActuatorModel or None, got "
+            f"actuator: expected a manipquat.sim.sensors.ActuatorModel or None, got "
             f"{type(actuator).__name__}"
         )
     if disturbance is not None and not isinstance(disturbance, Disturbance):
         raise ConfigError(
-            f"disturbance: expected a manipquat.sensors.Disturbance or None, got "
+            f"disturbance: expected a manipquat.sim.sensors.Disturbance or None, got "
             f"{type(disturbance).__name__}"
         )
     if mode == "continuous":

@@ -1,7 +1,7 @@
 """Sensor, actuator and disturbance models, faults, and the measurement gate.
 
 The paper's exactness holds for perfect sensors and actuators. The models here
-let :func:`manipquat.simulate.simulate` reproduce what a real loop sees; each is
+let :func:`manipquat.simulate` reproduce what a real loop sees; each is
 a small frozen value, seeded where it is random, and they compose:
 ``simulate(..., sensors=SensorModel(...), actuator=ActuatorModel(...),
 disturbance=Disturbance(...))``. With all of them off (the default ``None``)

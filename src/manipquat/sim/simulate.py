@@ -7,7 +7,7 @@ Plants (the paper's *kinematic* problem: the commanded ε is realized exactly):
   (an inertial-frame command is rotated into the body frame: ω_X' = Rᵀ ε_ξ).
   ``q0`` is λ⁺(t0), ``dq0`` is ω_X(t0).
 * :class:`ManipulatorPlant` (built automatically from a
-  :class:`~manipquat.manipulator.Manipulator`): joints as double integrators
+  :class:`~manipquat.robot.Manipulator`): joints as double integrators
   driven by q̈ = ``joint_accelerations(q, q̇, ε)``; position, velocity and
   acceleration limits are enforced and flagged.
 
@@ -19,7 +19,7 @@ Modes:
   is the continuous loop the paper analyses; the error follows the closed form
   of (2.2)/(2.3) to the integrator's accuracy.
 * ``"sampled"``: what a real loop does. Every ``control_dt`` the stateful
-  :class:`~manipquat.controller.OrientationController` is updated with the
+  :class:`~manipquat.control.OrientationController` is updated with the
   measurement and its command (ε for a rigid body, q̈ for a manipulator) is held
   (zero-order hold) while the plant is integrated with step ``dt``.
 
@@ -30,16 +30,16 @@ Variant 2 with the inertial law) or ``"gyro"`` (only the body rate is measured,
 the joint rates used in the ε → q̈ map come from the gyro through J⁻¹, the
 generalization of Remark 6).
 
-Imperfections (issue 5, :mod:`manipquat.sensors`, all off by default and then
+Imperfections (:mod:`manipquat.sim.sensors`, all off by default and then
 bit-identical to the ideal loop): ``sensors=SensorModel(...)`` (gyro noise, bias
 and bias drift, encoder quantization, orientation noise, delay, jitter, faults,
-and a :class:`~manipquat.sensors.MeasurementGate` that rejects bad samples),
+and a :class:`~manipquat.control.MeasurementGate` that rejects bad samples),
 ``actuator=ActuatorModel(...)`` (first-order lag, stuck joints) and
 ``disturbance=Disturbance(...)`` (ε* of (2.1)). The result flags every step
 (``saturated``, ``linear``, ``rejected``, ``recovered``) and reports ``health``,
 the deviation of the error from the closed form re-anchored after each
 off-design stretch. A controller with ``needs_recovery``/``recover`` (the
-:class:`~manipquat.controller.OrientationController`) is re-initialized when its
+:class:`~manipquat.control.OrientationController`) is re-initialized when its
 ω0 runs away in continuous mode too. See ``docs/robustness.md``.
 """
 
@@ -105,7 +105,7 @@ def simulate(
     """Run a closed loop of ``plant`` under ``controller`` and record it every ``dt``.
 
     Args:
-        plant: :class:`RigidBody`, a :class:`~manipquat.manipulator.Manipulator`, or a Plant.
+        plant: :class:`RigidBody`, a :class:`~manipquat.robot.Manipulator`, or a Plant.
         controller: the orientation controller (it is reset at t0 from the
             initial measurement; its frame selects the law).
         q0: initial plant position (rigid body: λ⁺ (4,); manipulator: joint positions).
@@ -124,12 +124,12 @@ def simulate(
             control_dt = dt, one kernel call per step, compiled with numba when available;
             only for ``mode="sampled"``, ``sensor="state"``, scalar gains and no
             sensor/actuator/disturbance models; tested equal to the reference).
-        sensors: imperfect sensors (:class:`~manipquat.sensors.SensorModel`). In
+        sensors: imperfect sensors (:class:`~manipquat.sim.sensors.SensorModel`). In
             continuous mode only a constant ``gyro_bias`` is allowed; the rest needs
             ``mode="sampled"``.
-        actuator: actuator lag and stuck joints (:class:`~manipquat.sensors.ActuatorModel`).
+        actuator: actuator lag and stuck joints (:class:`~manipquat.sim.sensors.ActuatorModel`).
         disturbance: angular-acceleration disturbance ε*
-            (:class:`~manipquat.sensors.Disturbance`), in the law's frame.
+            (:class:`~manipquat.sim.sensors.Disturbance`), in the law's frame.
 
     Returns:
         SimResult with N = round(duration/dt) + 1 samples.

@@ -2,8 +2,8 @@
 
 A study is the product grid of gains (k, l), initial error angles and sensor
 seeds, one rigid body per case, all integrated by
-:func:`manipquat.batch.simulate_batch` (law (3.2)/(3.3), RK4). Every case
-follows the same program (a :class:`~manipquat.program.PlaneEulerTurn` about
+:func:`manipquat.sim.batch.simulate_batch` (law (3.2)/(3.3), RK4). Every case
+follows the same program (a :class:`~manipquat.programs.PlaneEulerTurn` about
 a fixed axis) from an initial orientation off the program by its error angle,
 about an axis drawn from its seed; its sensor has a constant gyro bias and an
 attitude misalignment, also drawn from the seed (the case's own generator, so

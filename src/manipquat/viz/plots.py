@@ -61,7 +61,7 @@ def figure(
     Args:
         run: a :class:`~manipquat.SimResult`.
         limits: joint limits ``{"lower", "upper", "accel": lists}`` (default
-            ``run.meta["limits"]``, written by :func:`manipquat.demos.run_demo`).
+            ``run.meta["limits"]``, written by :func:`manipquat.cli.demos.run_demo`).
         size: figure size (width, height) [pixels] at 100 dpi.
 
     Returns:

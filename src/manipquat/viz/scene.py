@@ -20,7 +20,7 @@ t0 + i/fps, so it plays at real time in the browser. Poses of the robot come
 from ``MeshcatVisualizer.display`` on the full configuration
 (``Manipulator.full_configuration``), the end-link placement from its
 ``data.oMi[parentJoint] * frame.placement`` (the visualizer's own data; this
-package imports Pinocchio only in :mod:`manipquat.manipulator`).
+package imports Pinocchio only in :mod:`manipquat.robot`).
 
 meshcat 0.3.2's packer rejects numpy scalars and float32/int64 arrays in
 transforms and properties: everything sent here is float64 or plain lists.
@@ -73,8 +73,8 @@ class Scene:
     Args:
         vis: a ``meshcat.Visualizer`` (live, from :meth:`MeshcatServer.visualizer`,
             or offline, for :func:`manipquat.viz.export_html`).
-        plant: a :class:`~manipquat.manipulator.Manipulator` (drawn with its
-            visual geometry) or a :class:`~manipquat.simulate.RigidBody`/``None``
+        plant: a :class:`~manipquat.robot.Manipulator` (drawn with its
+            visual geometry) or a :class:`~manipquat.sim.RigidBody`/``None``
             (drawn as a box at the origin).
         axis_length: length of the actual triad's axes [m]; default 0.2 m for a
             manipulator, 0.5 m for a rigid body. The program triad is 1.3 times longer.
