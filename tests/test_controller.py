@@ -87,7 +87,8 @@ def test_predicted_sign_rule_with_rate_error():
 
 def test_strapdown_algorithms_match_measured():
     """Strapdown (3.1)–(3.3) and (3.4)–(3.6) in a sampled loop give the same commands as the
-    measured algorithm up to the O(dt⁴) of the internal integration of (3.1).
+    measured algorithm up to the O(dt⁴) of the internal integration of (3.1) (2 s: the largest
+    differences, 5e-14 in ε, arise in the transient, as over 5 s).
     """
     prog = programs()["paper_chain"]
     res = {}
@@ -102,7 +103,7 @@ def test_strapdown_algorithms_match_measured():
             ctrl,
             LAM0,
             OMEGA0,
-            duration=5.0,
+            duration=2.0,
             dt=5e-4,
             mode="sampled",
             control_dt=1e-3,
@@ -117,9 +118,12 @@ def test_strapdown_algorithms_match_measured():
 
 
 def test_strapdown_continuous_is_exact():
-    """Continuous loop with the gyro sensor ((3.1) integrated with the plant): exact to 1e-8."""
+    """Continuous loop with the gyro sensor ((3.1) integrated with the plant): exact to 1e-8.
+
+    4 s: the deviation peaks in the transient (3.3e-13 over 4 s and over 10 s alike).
+    """
     ctrl = OrientationController(programs()["precessing_spin"], K, L, mode="strapdown")
-    r = simulate(RigidBody(), ctrl, LAM0, OMEGA0, duration=10.0, dt=1e-3, sensor="gyro")
+    r = simulate(RigidBody(), ctrl, LAM0, OMEGA0, duration=4.0, dt=1e-3, sensor="gyro")
     assert r.deviation() <= 1e-8
 
 
