@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -210,3 +211,47 @@ def test_main_rejects_bad_options(capsys):
     assert main(["--laws", "log-pd", "--no-write"]) == 2
     assert main(["--omega-n", "-1", "--no-write"]) == 2
     assert "-1" in capsys.readouterr().err
+
+
+def _one_case(monkeypatch):
+    """The quick case set reduced to one short case (the output paths are what is tested)."""
+    import manipquat.cli.compare as cmp
+
+    monkeypatch.setattr(cmp, "CASES_QUICK", (cmp.Case("angles", 90.0),))
+    return cmp
+
+
+def test_compare_writes_where_told_and_never_into_the_checkout(tmp_path, monkeypatch, capsys):
+    """`manipquat compare` prints its tables and writes its report to a fresh folder (printed) or
+    to --out; the current folder and the tracked docs/comparison.md stay untouched; a bad --out
+    fails before any run."""
+    cmp = _one_case(monkeypatch)
+    docs = Path(__file__).resolve().parents[1] / "docs" / "comparison.md"
+    before = docs.read_bytes()
+    work, fresh_root = tmp_path / "cwd", tmp_path / "tmp"
+    work.mkdir()
+    fresh_root.mkdir()
+    monkeypatch.chdir(work)
+    monkeypatch.setattr(cmp.tempfile, "tempdir", str(fresh_root))
+    args = ["--quick", "--laws", "chelnokov", "--no-plots", "--jobs", "1"]
+    assert cmp.main(args) == 0
+    out = capsys.readouterr().out
+    assert "BEGIN GENERATED" in out  # the tables are printed
+    assert list(work.iterdir()) == []  # nothing in the current folder
+    (fresh,) = fresh_root.iterdir()
+    assert fresh.name.startswith("manipquat-compare-")
+    assert (fresh / "comparison.md").read_text(encoding="utf-8").count("BEGIN GENERATED") == 1
+    assert f"wrote {fresh / 'comparison.md'}" in out
+    assert cmp.main([*args, "--out", str(tmp_path / "rep")]) == 0
+    assert (tmp_path / "rep" / "comparison.md").is_file()
+    assert docs.read_bytes() == before
+
+    def no_run(*a, **k):
+        raise AssertionError("the benchmark ran before the output was checked")
+
+    monkeypatch.setattr(cmp, "benchmark", no_run)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert cmp.main([*args, "--out", str(blocker / "sub")]) == 2
+    assert cmp.main([*args, "--markdown", str(tmp_path / "nodir" / "r.md")]) == 2
+    assert "error" in capsys.readouterr().err

@@ -1,8 +1,8 @@
 """A fair benchmark of Chelnokov's law against the laws engineers use instead.
 
-``python -m manipquat.cli.compare`` (or :func:`main`) runs every law of
-:data:`LAWS` through the same harness and writes the tables and plots of
-``docs/comparison.md``. The harness is law-blind: :func:`setup` builds the
+``manipquat compare`` (:func:`main`) runs every law of :data:`LAWS` through the same harness,
+prints the tables and writes a report with plots (to ``--out DIR`` or a fresh folder; with
+``--markdown docs/comparison.md`` it regenerates the documentation's report). The harness is law-blind: :func:`setup` builds the
 plant, its limits, the initial state, the program motions and the sensor model
 from a :class:`Case` alone, and :func:`run_case` only then builds the law's
 controller. Every law therefore sees the same plant, limits, sensors, time step
@@ -42,6 +42,7 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -1104,7 +1105,12 @@ def summary_json(res: BenchmarkResult) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: run the benchmark and (re)write docs/comparison.md and its plots.
+    """Command line: run the benchmark, print its tables, write the report where asked.
+
+    The report (``comparison.md`` and its plots under ``img/``) goes to ``--out DIR``, or to a
+    fresh folder whose path is printed; nothing is written into the current folder unasked.
+    Regenerating the documentation's report is the explicit ``--markdown docs/comparison.md``
+    (it replaces the generated section of that file and the plots in ``docs/img/``).
 
     Args:
         argv: arguments (default ``sys.argv[1:]``); see ``--help``.
@@ -1115,15 +1121,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="manipquat compare",
         description="Benchmark Chelnokov's law against quaternion feedback, geometric SO(3) "
-        "and log-PD in one fair harness; write the tables and plots of docs/comparison.md.",
+        "and log-PD in one fair harness; print the tables and write a report with plots.",
     )
     ap.add_argument("--quick", action="store_true", help="reduced case set (about 20 s)")
     ap.add_argument("--laws", default=",".join(LAWS), help="comma-separated law names")
     ap.add_argument("--omega-n", type=float, default=2.0, help="small-signal ω_n [rad/s]")
     ap.add_argument("--zeta", type=float, default=0.5, help="small-signal ζ")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
-    ap.add_argument("--markdown", default="docs/comparison.md", help="report to update")
-    ap.add_argument("--img-dir", default=None, help="plot directory (default: <markdown dir>/img)")
+    ap.add_argument(
+        "--out",
+        default=None,
+        help="folder for comparison.md and img/ (default: a fresh folder, printed)",
+    )
+    ap.add_argument(
+        "--markdown",
+        default=None,
+        help="instead, update the generated section of this report in place and its plots in "
+        "<its folder>/img (how docs/comparison.md is regenerated)",
+    )
+    ap.add_argument("--img-dir", default=None, help="plot directory (default: <report dir>/img)")
     ap.add_argument("--json", default=None, help="also write all metrics to this JSON file")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--no-write", action="store_true", help="print the tables, write nothing")
@@ -1139,6 +1155,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"--omega-n and --zeta must be > 0 and --jobs >= 1, got "
                 f"{a.omega_n}, {a.zeta}, {a.jobs}"
             )
+        if a.out is not None and a.markdown is not None:
+            raise ConfigError("give --out DIR or --markdown FILE, not both")
+        md = None if a.no_write else _report_path(a.out, a.markdown)
     except ConfigError as exc:
         print(f"manipquat compare: error: {exc}", file=sys.stderr)
         return 2
@@ -1150,11 +1169,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"  {done}/{total} runs", file=sys.stderr, flush=True)
 
     res = benchmark(cases, laws, cfg, jobs=a.jobs, progress=prog)
-    md = Path(a.markdown)
-    img_dir = Path(a.img_dir) if a.img_dir else md.parent / "img"
-    text = render_markdown(res, img_rel=_relpath(img_dir, md.parent))
-    if a.no_write:
-        print(text)
+    base = md.parent if md is not None else Path.cwd()
+    img_dir = Path(a.img_dir) if a.img_dir else base / "img"
+    text = render_markdown(res, img_rel=_relpath(img_dir, base))
+    print(text)
+    if md is None:
         return 0
     if not a.no_plots:
         write_plots(res, img_dir)
@@ -1163,6 +1182,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         Path(a.json).write_text(json.dumps(summary_json(res), indent=1), encoding="utf-8")
     print(f"wrote {md} ({len(res.runs)} runs in {res.elapsed_s:.0f} s)")
     return 0
+
+
+def _report_path(out: str | None, markdown: str | None) -> Path:
+    """Where the report goes (checked before any run): --markdown, --out, or a fresh folder."""
+    if markdown is not None:
+        md = Path(markdown)
+        if md.is_dir():
+            raise ConfigError(f"--markdown {markdown!r} is a folder; give the report file")
+        if not md.parent.is_dir():
+            raise ConfigError(f"--markdown {markdown!r}: its folder does not exist")
+        return md
+    if out is not None:
+        folder = Path(out)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"--out {out!r}: cannot create the folder ({exc.strerror})") from None
+        return folder / "comparison.md"
+    return Path(tempfile.mkdtemp(prefix="manipquat-compare-")) / "comparison.md"
 
 
 def _relpath(p: Path, base: Path) -> str:
