@@ -16,23 +16,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .exceptions import ConfigError
-
-__all__ = ["FRAMES", "Command", "Frame", "check_frame", "frame_of"]
+__all__ = ["FRAMES", "Command", "Frame", "frame_of"]
 
 Frame = Literal["body", "inertial"]
 
 #: the accepted frame names
 FRAMES: tuple[str, str] = ("body", "inertial")
-
-
-def check_frame(frame: Any, name: str = "frame") -> Frame:
-    """``frame`` if it is ``"body"`` or ``"inertial"``; else ConfigError."""
-    if frame == "body":
-        return "body"
-    if frame == "inertial":
-        return "inertial"
-    raise ConfigError(f"{name}: expected 'body' or 'inertial', got {frame!r}")
 
 
 class Command(np.ndarray):

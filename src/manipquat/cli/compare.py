@@ -2,10 +2,10 @@
 
 ``manipquat compare`` (:func:`main`) runs every law of :data:`LAWS` through the same harness,
 prints the tables and writes a report with plots (to ``--out DIR`` or a fresh folder; with
-``--markdown docs/comparison.md`` it regenerates the documentation's report). The harness is law-blind: :func:`setup` builds the
-plant, its limits, the initial state, the program motions and the sensor model
-from a :class:`Case` alone, and :func:`run_case` only then builds the law's
-controller. Every law therefore sees the same plant, limits, sensors, time step
+``--markdown docs/comparison.md`` it regenerates the documentation's report). The harness
+is law-blind: :func:`setup` builds the plant, its limits, the initial state, the program
+motions and the sensor model from a :class:`Case` alone, and :func:`run_case` only then
+builds the law's controller. Every law therefore sees the same plant, limits, sensors, time step
 and (seeded) noise sequence; each run records that harness in
 :attr:`Run.harness` and the tests compare it across laws.
 

@@ -225,8 +225,8 @@ class ManipulatorPlant:
 
     def qdot(self, q: FloatArray, dq: FloatArray) -> FloatArray:
         """dq/dt = q̇ (position limits stop outward motion)."""
-        lo = np.asarray(self.m.lower, dtype=float)
-        hi = np.asarray(self.m.upper, dtype=float)
+        n = self.nq
+        lo, hi = self._L[2 * n : 3 * n], self._L[3 * n :]  # the packed limits (no copies)
         return np.where(((q >= hi) & (dq > 0)) | ((q <= lo) & (dq < 0)), 0.0, dq)
 
 
