@@ -129,3 +129,30 @@ def test_strided_and_read_only_samples_take_the_kernel(backend):
         assert kernel_ran(a)
         np.testing.assert_allclose(ea, b.update(i * 1e-3, lam0.copy(), om.copy(), 1e-3),
                                    atol=TOL, rtol=0)  # fmt: skip
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_program_changed_between_updates_is_read_at_every_update(backend):
+    """A user program whose at(t) depends on more than t (a setpoint moved between ticks): the
+    kernel path reads it at every update, as the reference path does (same ε to 1e-12)."""
+
+    class Setpoint:
+        def __init__(self):
+            self.target = ConstantOrientation([1.0, 0.0, 0.0, 0.0])
+
+        def at(self, t):
+            return self.target.at(t)
+
+    lam = np.array([1.0, 0.0, 0.0, 0.0])
+    om = np.zeros(3)
+    progs = (Setpoint(), Setpoint())
+    fast = OrientationController(progs[0], 4.0, 8.0, backend=backend)
+    ref = OrientationController(progs[1], 4.0, 8.0, fast=False)
+    for i in range(5):
+        if i == 2:
+            for p in progs:
+                p.target = ConstantOrientation(Q.from_axis_angle([1.0, 0.0, 0.0], 0.4))
+        e_fast = fast.update(i * 1e-3, lam, om, 1e-3)
+        e_ref = ref.update(i * 1e-3, lam, om, 1e-3)
+        assert np.abs(e_fast - e_ref).max() <= 1e-12, i
+    assert np.abs(e_ref).max() > 1.0  # the new setpoint is commanded

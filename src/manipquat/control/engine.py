@@ -18,7 +18,6 @@ Building an engine loads numba (``import manipquat`` does not).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -148,9 +147,7 @@ class Engine:
                 samples += (np.zeros(lay.G_LEN),)
             kern = _jit.entry_point(fn, *samples)
         else:
-            kern = _jit.guarded(_jit.interpreted(fn), NONFINITE_STATE)
-        if backend == "python":
-            kern = _on_lists(kern, S, P)
+            kern = _on_lists(_jit.guarded(_jit.interpreted(fn), NONFINITE_STATE), S, P)
         self.kernel = kern
         if self.native:
 
@@ -168,30 +165,19 @@ class Engine:
 
         S, P = self.S, self.P
         G = np.zeros(lay.G_LEN)
-        end = np.zeros(16)  # the program at the last t + h, with its time and sign
-        cache = [math.nan, 0.0]
 
         def run(t: Any, h: Any, lam: Any, om: Any, out: Any) -> int:
+            # program.at at all three times, every update: a program may depend on more than t
+            # (a setpoint changed between ticks), so an earlier t + h value is not reused
             sign = S[lay.SIGN]
             try:
-                tm, te = t + 0.5 * h, t + h
-                ct = cache[0]
-                if abs(t - ct) <= 1e-13 * (1.0 + abs(ct)) and cache[1] == sign:
-                    G[0:16] = end
-                else:
-                    ps = program.at(t)
-                    if not isinstance(ps, ProgramState):
-                        return BAD_INPUT  # the reference path raises the TypeError
-                    _fill(G, 0, ps, sign)
-                for o, ti in ((16, tm), (32, te)):
+                for o, ti in ((0, t), (16, t + 0.5 * h), (32, t + h)):
                     ps = program.at(ti)
                     if not isinstance(ps, ProgramState):
-                        return BAD_INPUT
+                        return BAD_INPUT  # the reference path raises the TypeError
                     _fill(G, o, ps, sign)
             except Exception:  # the reference path raises it again, for this call
                 return BAD_INPUT
-            end[:] = G[32:48]
-            cache[0], cache[1] = te, sign
             code: int = kern(t, h, lam, om, S, P, out, G)
             return code
 

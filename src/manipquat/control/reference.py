@@ -218,7 +218,8 @@ class ReferencePath(Lifecycle):
         S[lay.T_STATE], S[lay.TEN], S[lay.W0] = tf + dtf, ten_n, w0_n
         put(S, lay.LAM, lam_keep)
         S[lay.PENDING] = pending
-        S[lay.PEND_W0], S[lay.PEND_TEN] = w0_n, ten_n
+        if pending == lay.PENDING_RUNAWAY:  # as the kernel: the values the runaway test saw
+            S[lay.PEND_W0], S[lay.PEND_TEN] = w0_n, ten_n
         return Command._new(out.eps, self._frame)
 
     def _prediction(self) -> tuple[FloatArray | None, FloatArray | None]:

@@ -31,7 +31,6 @@ from .controller_layout import (
     P_DT_MAX,
     P_K,
     P_L,
-    P_LEN,
     P_OMEGA_MAX,
     P_RECOVERY,
     P_TEN_LIMIT,
@@ -46,7 +45,6 @@ from .controller_layout import (
     REANCHOR,
     RECOVERED,
     REJECTED,
-    S_LEN,
     SATURATED,
     SIGN,
     T_LAST,
@@ -60,8 +58,6 @@ from .layout import BAD_INPUT, NONFINITE_STATE, OK, RECOVERY_DUE
 from .profile import program_at
 
 __all__ = [
-    "P_LEN",
-    "S_LEN",
     "controller_update",
     "controller_update_given",
     "law",
