@@ -621,3 +621,19 @@ def test_error_response_huge_stiffness_is_finite():
     r = rs.error_response([0.0, 1.0, 0.0, 0.0], np.zeros(4), 4.0, 1e300, [0.0, 1e-3, 1.0])
     assert np.isfinite(r.mu).all()
     assert np.all(np.linalg.norm(r.mu - ONE, axis=-1) <= np.sqrt(2.0) + 1e-12)
+
+
+def test_a_pose_error_is_pointed_to_its_own_closed_form():
+    """error_response of an (8,) pose error names the pose closed form instead of a bare shape
+    complaint, and that closed form takes the same M0."""
+    import manipquat as mq
+    from manipquat.exceptions import ShapeError
+    from manipquat.paper.pose import pose_error_response
+
+    m0 = np.array([0.9, 0.3, 0.3, 0.1, 0.0, 0.02, -0.01, 0.03])
+    m0[:4] /= np.linalg.norm(m0[:4])
+    m0[4:] -= (m0[4:] @ m0[:4]) * m0[:4]
+    with pytest.raises(ShapeError, match="pose_error_response"):
+        mq.error_response(m0, np.zeros(8), 4.0, 8.0, [0.0, 1.0])
+    r = pose_error_response(m0, np.zeros(8), (4.0, 0.0), (8.0, 0.0), [0.0, 1.0])
+    assert np.allclose(r.M[0], m0)

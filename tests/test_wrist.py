@@ -21,6 +21,7 @@ from manipquat.exceptions import (
     ManipQuatError,
     ShapeError,
     SingularConfigurationError,
+    SingularityWarning,
 )
 
 URDF = Path(__file__).resolve().parents[1] / "urdf" / "wrist3r.urdf"
@@ -301,7 +302,8 @@ def test_singular_check_is_per_element_in_a_batch():
     with pytest.raises(SingularConfigurationError):
         W.dq_from_omega_body(q, [1.0, 0.0, 0.0])
     q[1, 1] = np.pi / 2 - 1e-6
-    assert np.isfinite(W.dq_from_omega_body(q, [1.0, 0.0, 0.0])).all()
+    with pytest.warns(SingularityWarning):  # finite, but in the near-singular band
+        assert np.isfinite(W.dq_from_omega_body(q, [1.0, 0.0, 0.0])).all()
 
 
 def test_broadcasting_matches_loop():

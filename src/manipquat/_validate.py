@@ -39,6 +39,11 @@ def _to_float_array(x: Any, name: str) -> FloatArray:
         raise ShapeError(name, "real numbers (a float or integer dtype)", f"dtype {x.dtype}")
     try:
         a = np.asarray(x, dtype=np.float64)
+    except OverflowError:  # a Python int beyond the float range (10**400)
+        raise InvalidValueError(
+            f"{name}: expected finite numbers, got a value beyond the float range "
+            "(|x| > 1.8e308)"
+        ) from None
     except (TypeError, ValueError) as exc:
         raise ShapeError(name, "an array of real numbers", type(x).__name__, str(exc)) from None
     return a

@@ -29,6 +29,7 @@ __all__ = [
     "JointNotFoundError",
     "ManipQuatError",
     "ManipQuatWarning",
+    "ResultFileError",
     "RobotFileNotFoundError",
     "RobotModelError",
     "ShapeError",
@@ -119,6 +120,20 @@ class FrameNotFoundError(RobotModelError, KeyError):
 
 class ConfigError(ManipQuatError, ValueError):
     """A configuration file or command-line option that is not valid."""
+
+
+class ResultFileError(ConfigError):
+    """A result file (``SimResult.save``/``load``) that cannot be written or read as one.
+
+    Attributes:
+        path: the file.
+        reason: what is wrong with it.
+    """
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path = path
+        self.reason = reason
+        super().__init__(f"{path!r}: {reason}")
 
 
 class ManipQuatWarning(UserWarning):

@@ -218,9 +218,16 @@ def conj(q: Any) -> FloatArray:
 
 
 def norm(q: Any) -> FloatArray:
-    """Length |q| = sqrt(q0² + q1² + q2² + q3²), the paper's *tensor* of q."""
+    """Length |q| = sqrt(q0² + q1² + q2² + q3²), the paper's *tensor* of q.
+
+    Scaled by the largest component before squaring (as ``math.hypot``), so any finite q
+    gives its finite length: |(1e200, 1e200, 1e200, 1e200)| = 2e200, not inf.
+    """
     a = v.quat(q, "q", nonzero=False)
-    return np.sqrt(_norm2(a))
+    m = np.max(np.abs(a), axis=-1)
+    s = np.where(m > 0.0, m, 1.0)
+    out: FloatArray = m * np.sqrt(_norm2(a / s[..., None]))
+    return out
 
 
 def dot(p: Any, q: Any) -> FloatArray:

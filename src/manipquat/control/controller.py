@@ -36,7 +36,7 @@ from ..programs.motions import ProgramMotion
 from .gate import MeasurementGate
 from .health import ControllerHealth, read_health
 from .reference import ReferencePath
-from .settings import Settings
+from .settings import EPS_RUNAWAY, MAX_TIME_GAP, TENSOR_MAX, Settings
 from .sign import choose_sign, initial_error
 from .state import ControllerState, new_state, put
 
@@ -82,14 +82,32 @@ class OrientationController(Settings, ReferencePath):
             Wrong shapes and types always raise.
         gate: the :class:`~manipquat.control.MeasurementGate` of the tolerant mode.
         recovery: ``"reset"`` (default) or ``"off"``. When ω0 < −``omega0_limit``,
-            |λ| < ``tensor_min`` or the law's output is non-finite (the −ω0²/2 runaway
-            when the plant does not follow, docs/equations.md §4–5), the controller
+            |λ| < ``tensor_min`` (the −ω0²/2 runaway when the plant does not follow,
+            docs/equations.md §4–5), |λ| > ``tensor_max`` (the growth under rate noise),
+            or the law's output is non-finite or above ``eps_runaway``, the controller
             re-initializes |λ| = 1, ω0 = 0 and the program sign from the current
-            error at the next update, which restores the linear error law from that
-            instant, and counts it. ``"off"`` raises instead of producing a
-            non-finite command.
+            error (at the next update; at once for the law's output), which restores the
+            linear error law from that instant, and counts it. ``"off"`` raises instead
+            of producing such a command.
         omega0_limit: runaway threshold [1/s]; default 10 (k/2 + √(l/2)).
         tensor_min: runaway threshold on |λ|, in (0, 1); default 1e-3.
+        tensor_max: runaway threshold on |λ| from above, > 1 (``math.inf`` disables); default
+            10. |λ| grows while ω0 > 0, and the stiffness in force is l/|λ|: gyro noise with
+            mean |δω|² above 2l drives |λ| without bound (docs/robustness.md §4). Above it the
+            controller recovers (``recovery="reset"``), as for the ω0 runaway.
+        max_time_gap: the largest step t − t_last [s] the clock may take from one update to
+            the next (``math.inf`` disables; the first update after :meth:`reset` may come at
+            any later time); default 1 s. A later t is rejected with
+            :class:`InvalidTimeError` and leaves the state untouched (a clock glitch is not
+            kept). After a real pause the clock is re-acquired as the gate re-acquires a
+            measurement: when 3 samples in a row lie beyond the gap and agree with one
+            another (increasing, each within max_time_gap of the one before; in tolerant
+            mode valid), the first two are rejected and the third re-initializes the
+            controller there, counted and logged as a recovery; or call :meth:`reset`.
+        eps_runaway: the |ε| [rad/s²] above which a law output is a runaway, not a command
+            (no arm follows it; ``math.inf`` disables); default 1e5. ``recovery="reset"``
+            re-initializes and evaluates the law again; ``"off"`` raises
+            :class:`InvalidValueError` and leaves the state untouched.
         fast: run :meth:`update` on the law + hold kernel when it applies (scalar
             gains, measured mode, tensor states, ``on_bad_measurement="raise"``, no
             ``eps_limit``, float64 array inputs); it gives the reference path's numbers to
@@ -99,7 +117,8 @@ class OrientationController(Settings, ReferencePath):
             ``"python"`` (the same kernel run as plain Python).
 
     Settings (``program``, ``k``, ``l``, ``sign_rule``, ``eps_limit``,
-    ``on_bad_measurement``, ``gate``, ``recovery``, ``omega0_limit``, ``tensor_min``) change
+    ``on_bad_measurement``, ``gate``, ``recovery``, ``omega0_limit``, ``tensor_min``,
+    ``tensor_max``, ``max_time_gap``, ``eps_runaway``) change
     through :meth:`configure` or by assignment (``ctrl.k = 5.0`` calls it); ``frame``,
     ``mode`` and ``state_form`` are fixed.
 
@@ -129,6 +148,9 @@ class OrientationController(Settings, ReferencePath):
         recovery: Literal["reset", "off"] = "reset",
         omega0_limit: float | None = None,
         tensor_min: float = 1e-3,
+        tensor_max: float = TENSOR_MAX,
+        max_time_gap: float = MAX_TIME_GAP,
+        eps_runaway: float = EPS_RUNAWAY,
         fast: bool = True,
         backend: Literal["auto", "numba", "python"] = "auto",
     ) -> None:
@@ -159,7 +181,8 @@ class OrientationController(Settings, ReferencePath):
         self.P = np.zeros(lay.P_LEN)
         self.configure(program=program, k=k, l=l, sign_rule=sign_rule, eps_limit=eps_limit,
                        on_bad_measurement=on_bad_measurement, gate=gate, recovery=recovery,
-                       omega0_limit=omega0_limit, tensor_min=tensor_min)  # fmt: skip
+                       omega0_limit=omega0_limit, tensor_min=tensor_min, tensor_max=tensor_max,
+                       max_time_gap=max_time_gap, eps_runaway=eps_runaway)  # fmt: skip
         self._clear_monitor()
 
     # ------------------------------------------------------------------ the update
@@ -357,7 +380,7 @@ class OrientationController(Settings, ReferencePath):
         ten, w0 = float(states[0]), float(states[1])
         if not (math.isfinite(ten) and math.isfinite(w0)):
             return "non-finite state"
-        if w0 < -self._omega0_limit or ten < self._tensor_min:
+        if w0 < -self._omega0_limit or ten < self._tensor_min or ten > self._tensor_max:
             return f"runaway (ω0 = {w0:.4g}, |λ| = {ten:.4g})"
         return None
 

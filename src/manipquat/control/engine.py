@@ -18,6 +18,7 @@ Building an engine loads numba (``import manipquat`` does not).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -73,6 +74,9 @@ def build_params(
     program: Any,
     sign: int,
     active: bool,
+    tensor_max: float = math.inf,
+    max_time_gap: float = math.inf,
+    eps_runaway: float = math.inf,
 ) -> None:
     """Fill the parameter array ``P`` (kernels.controller_layout) in place.
 
@@ -83,7 +87,8 @@ def build_params(
     prog = _program_params(program, sign if sign else 1) if is_native(program) else (
         [0.0] * 15 + [1.0, 0.0])  # fmt: skip
     P[:] = [k, l, 1.0 if body else 0.0, omega0_limit, tensor_min, 1.0 if recovery else 0.0,
-            OMEGA_MAX, DT_MAX, *prog, 1.0 if active else 0.0]  # fmt: skip
+            OMEGA_MAX, DT_MAX, *prog, 1.0 if active else 0.0, tensor_max, max_time_gap,
+            eps_runaway]  # fmt: skip
 
 
 def _fill(G: Any, o: int, ps: ProgramState, sign: float) -> None:

@@ -7,6 +7,13 @@ jumps further from the predicted one than a physical bound is rejected and
 replaced by the prediction; a sign flip of λ⁺ is absorbed; more than
 ``max_consecutive`` rejections in a row raise
 :class:`~manipquat.exceptions.BadMeasurementError`.
+
+Re-acquisition (:class:`Reacquirer`): a prediction that has drifted away from the truth (after
+a long dropout, or when the sensor has a new, constant offset) would reject every later sample.
+So when ``reacquire_after`` valid samples in a row were rejected and each agrees with the one
+before it (within the same bounds), the last of them is accepted and the controller re-anchors
+on it, counted and logged as a recovery. A lone spike never re-acquires: it agrees with no
+neighbour.
 """
 
 from __future__ import annotations
@@ -20,7 +27,10 @@ from .. import _validate as v
 from .._validate import FloatArray
 from ..exceptions import ConfigError
 
-__all__ = ["MeasurementGate"]
+__all__ = ["MeasurementGate", "Reacquirer"]
+
+#: the reasons of :meth:`MeasurementGate.check` for a valid sample that jumped
+JUMP_REASONS = ("attitude jump", "rate jump")
 
 
 @dataclass(frozen=True)
@@ -34,16 +44,22 @@ class MeasurementGate:
     rate differs by more than ``max_rate_jump`` [rad/s]. A rejected sample is
     replaced by the prediction. ``max_consecutive`` rejections in a row raise
     :class:`BadMeasurementError` (the prediction drifts without measurements).
+    ``reacquire_after`` valid rejected samples in a row that agree with one another make
+    the gate accept the last one (module docs).
 
     Args:
         max_attitude_jump: [rad], in (0, π]; ``math.pi`` disables the check.
         max_rate_jump: [rad/s], > 0; ``math.inf`` disables the check.
         max_consecutive: >= 1 rejections in a row before raising.
+        reacquire_after: >= 1 agreeing valid rejected samples in a row before the gate
+            re-acquires on the measurement (it must not exceed ``max_consecutive`` to take
+            effect), or ``None`` (never re-acquire).
     """
 
     max_attitude_jump: float = 0.5
     max_rate_jump: float = 20.0
     max_consecutive: int = 100
+    reacquire_after: int | None = 10
 
     def __post_init__(self) -> None:
         a = v.finite_float(self.max_attitude_jump, "max_attitude_jump", ConfigError)
@@ -58,6 +74,11 @@ class MeasurementGate:
         n = self.max_consecutive
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ConfigError(f"max_consecutive: expected an integer >= 1, got {n!r}")
+        ra = self.reacquire_after
+        if ra is not None and (
+            isinstance(ra, bool) or not isinstance(ra, (int, np.integer)) or ra < 1
+        ):
+            raise ConfigError(f"reacquire_after: expected an integer >= 1 or None, got {ra!r}")
         object.__setattr__(self, "max_attitude_jump", a)
         object.__setattr__(self, "max_rate_jump", r)
 
@@ -102,3 +123,49 @@ class MeasurementGate:
             if math.hypot(*dw.tolist()) > self.max_rate_jump:  # no overflow warning
                 return False, None, "rate jump"
         return True, lam_u, ""
+
+
+class Reacquirer:
+    """The run of valid rejected samples that agree with one another (module docs).
+
+    Attributes:
+        run: how many such samples in a row so far.
+    """
+
+    def __init__(self) -> None:
+        self.run = 0
+        self._lam: FloatArray | None = None
+        self._omega: FloatArray | None = None
+
+    def clear(self) -> None:
+        """Forget the run (an accepted sample, a reset)."""
+        self.run = 0
+        self._lam = self._omega = None
+
+    def observe(
+        self, gate: MeasurementGate, lam: FloatArray | None, omega: FloatArray, reason: str
+    ) -> bool:
+        """Count one rejected sample; True when the gate re-acquires on it (the run is cleared).
+
+        Only a valid sample that jumped (``reason`` one of :data:`JUMP_REASONS`) counts: it
+        extends the run when it agrees with the previous one within the gate's bounds
+        (:meth:`MeasurementGate.check` with the previous sample as the prediction), and
+        starts a new run otherwise. Non-finite samples leave the run as it is.
+        """
+        if gate.reacquire_after is None or reason not in JUMP_REASONS:
+            return False
+        lam_u = None
+        if lam is not None:
+            lam_u = lam / math.sqrt(float(lam @ lam))
+        if self.run > 0:
+            ok, lam_ok, _ = gate.check(lam_u, omega, self._lam, self._omega)
+            self.run = self.run + 1 if ok else 1
+            lam_u = lam_ok if ok and lam_ok is not None else lam_u
+        else:
+            self.run = 1
+        self._lam = None if lam_u is None else np.array(lam_u)
+        self._omega = np.array(omega)
+        if self.run >= gate.reacquire_after:
+            self.clear()
+            return True
+        return False

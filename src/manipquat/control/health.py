@@ -20,10 +20,13 @@ import numpy as np
 from ..kernels import controller_layout as lay
 from ..paper.response import error_response
 
-__all__ = ["ClosedForm", "ControllerHealth", "read_health"]
+__all__ = ["STIFFNESS_DRIFT", "ClosedForm", "ControllerHealth", "read_health"]
 
 #: |ω_d² τ²| below which f, g come from their power series (as error_response)
 _SERIES_Y = 1e-2
+#: the relative change of the stiffness l/|λ| against the designed one beyond which
+#: ``health.linear`` is False (20 %: the error then settles visibly slower or faster)
+STIFFNESS_DRIFT = 0.2
 
 
 @dataclass(frozen=True)
@@ -47,7 +50,13 @@ class ControllerHealth:
         n_saturated, n_rejected, n_recoveries: counts since reset.
         consecutive_rejected: rejections in a row now.
         linear: the designed linear error dynamics held over the last step (no
-            saturation, no rejected sample, no recovery).
+            saturation, no rejected sample, no recovery) and the stiffness in force is the
+            designed one to within :data:`STIFFNESS_DRIFT` (``stiffness_ratio``).
+        stiffness_ratio: |μ_pred(t)| / |λ(t)|: the stiffness in force, l/|λ|, over the one
+            the designed dynamics has at this instant, l/|μ_pred| (|λ| = |μ| on the designed
+            dynamics). 1 while they hold; below 1 when |λ| has grown (gyro rate noise with
+            mean |δω|² near 2l, docs/robustness.md §4), above 1 when it has shrunk. NaN when
+            there was no update since the last reset or recovery.
     """
 
     t: float
@@ -64,6 +73,7 @@ class ControllerHealth:
     n_recoveries: int
     consecutive_rejected: int
     linear: bool
+    stiffness_ratio: float = math.nan
 
 
 class ClosedForm:
@@ -115,18 +125,20 @@ class ClosedForm:
         e2 = math.exp(s2 * tau)
         return (-s2 * e1 + s1 * e2) / (2.0 * r), e1 * (-math.expm1(-2.0 * r * tau)) / (2.0 * r)
 
-    def deviation(self, mu: list[float], tau: float, mua: list[float], dmua: list[float]) -> float:
-        """|μ − μ_pred(τ)|: the measured error μ (4 floats) τ [s] after the anchor (μ_a, μ_a')."""
+    def predicted(self, tau: float, mua: list[float], dmua: list[float]) -> list[float]:
+        """μ_pred(τ) (4 floats), τ [s] after the anchor (μ_a, μ_a')."""
         if not self.scalar:
             pred = error_response(np.array(mua), np.array(dmua), self.k, self.l,
                                   np.array([max(tau, 0.0)]), side=self.side).mu[0]  # fmt: skip
-            return float(np.linalg.norm(np.array(mu) - pred))
+            return [float(x) for x in pred]
         f, g = self.basis(tau)
-        d0 = mu[0] - (1.0 + (mua[0] - 1.0) * f + dmua[0] * g)
-        d1 = mu[1] - (mua[1] * f + dmua[1] * g)
-        d2 = mu[2] - (mua[2] * f + dmua[2] * g)
-        d3 = mu[3] - (mua[3] * f + dmua[3] * g)
-        return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3)
+        return [1.0 + (mua[0] - 1.0) * f + dmua[0] * g, mua[1] * f + dmua[1] * g,
+                mua[2] * f + dmua[2] * g, mua[3] * f + dmua[3] * g]  # fmt: skip
+
+    def deviation(self, mu: list[float], tau: float, mua: list[float], dmua: list[float]) -> float:
+        """|μ − μ_pred(τ)|: the measured error μ (4 floats) τ [s] after the anchor (μ_a, μ_a')."""
+        p = self.predicted(tau, mua, dmua)
+        return math.sqrt(sum((a - b) * (a - b) for a, b in zip(mu, p, strict=True)))
 
 
 def read_health(S: Any, cf: ClosedForm, counts: tuple[int, int, int, int]) -> ControllerHealth:
@@ -141,9 +153,12 @@ def read_health(S: Any, cf: ClosedForm, counts: tuple[int, int, int, int]) -> Co
     ten, w0 = s[lay.TEN], s[lay.W0]
     if s[lay.HOLD] > 0.0:
         mu, mua, dmua = s[lay.MU : lay.MU + 4], s[lay.MUA : lay.MUA + 4], s[lay.DMUA : lay.DMUA + 4]
-        dev = cf.deviation(mu, s[lay.T_LAST] - s[lay.TA], mua, dmua)
+        pred = cf.predicted(s[lay.T_LAST] - s[lay.TA], mua, dmua)
+        dev = math.sqrt(sum((a - b) * (a - b) for a, b in zip(mu, pred, strict=True)))
+        # |μ| = |λ| at the update (S[MU] is the full error)
+        ratio = math.sqrt(sum(b * b for b in pred)) / math.sqrt(sum(a * a for a in mu))
     else:
-        dev = math.nan
+        dev = ratio = math.nan
     sat, rej = s[lay.SATURATED] != 0.0, s[lay.REJECTED] != 0.0
     return ControllerHealth(
         t=s[lay.T_LAST],
@@ -159,5 +174,6 @@ def read_health(S: Any, cf: ClosedForm, counts: tuple[int, int, int, int]) -> Co
         n_rejected=counts[1],
         n_recoveries=counts[2],
         consecutive_rejected=counts[3],
-        linear=not (sat or rej or s[lay.RECOVERED] != 0.0),
+        linear=not (sat or rej or s[lay.RECOVERED] != 0.0 or abs(ratio - 1.0) > STIFFNESS_DRIFT),
+        stiffness_ratio=ratio,
     )

@@ -24,7 +24,7 @@ from ..kernels import controller_layout as lay
 from ..paper.laws import Gain, LawOutput
 from ..programs.motions import ProgramState
 from .engine import OMEGA_MAX
-from .gate import MeasurementGate
+from .gate import MeasurementGate, Reacquirer
 from .sign import choose_sign, initial_error
 from .state import put
 
@@ -66,7 +66,15 @@ class Lifecycle:
     _recovery: str
     _omega0_limit: float
     _tensor_min: float
+    _tensor_max: float
+    _max_time_gap: float
+    _eps_runaway: float
     _law: Callable[..., LawOutput]
+    #: the run of agreeing rejected samples (tolerant mode's re-acquisition)
+    _reacq: Reacquirer
+    #: the far samples (beyond max_time_gap) in a row, and the last update they follow
+    _clock_run: list[float]
+    _clock_key: tuple[float, float]
     n_saturated: int
     n_rejected: int
     n_recoveries: int
@@ -154,6 +162,9 @@ class Lifecycle:
         self.n_recoveries = 0
         self.consecutive_rejected = 0
         self.events = deque(maxlen=1000)
+        self._reacq = Reacquirer()
+        self._clock_run = []
+        self._clock_key = (math.nan, math.nan)
         S = self.S
         S[lay.SATURATED] = S[lay.REJECTED] = S[lay.RECOVERED] = 0.0
         S[lay.MIN_TEN] = 1.0
@@ -173,6 +184,10 @@ class Lifecycle:
         S = self.S
         if S[lay.PENDING] == lay.PENDING_RUNAWAY:
             return f"runaway (ω0 = {S[lay.PEND_W0]:.4g}, |λ| = {S[lay.PEND_TEN]:.4g})"
+        if S[lay.PENDING] == lay.PENDING_REACQUIRE:
+            return "re-acquired on the measurement (rejected samples agreed with one another)"
+        if S[lay.PENDING] == lay.PENDING_CLOCK:
+            return "re-acquired the clock (samples beyond max_time_gap agreed with one another)"
         return "non-finite state"
 
     def _anchor_here(

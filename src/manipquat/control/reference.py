@@ -42,7 +42,10 @@ from .engine import DT_MAX
 from .lifecycle import Lifecycle, _check_omega_bound
 from .state import put
 
-__all__ = ["ReferencePath"]
+__all__ = ["CLOCK_REACQUIRE_AFTER", "ReferencePath"]
+
+#: samples in a row beyond max_time_gap, agreeing with one another, that re-acquire the clock
+CLOCK_REACQUIRE_AFTER = 3
 
 _log = logging.getLogger("manipquat.control.controller")
 
@@ -136,9 +139,31 @@ class ReferencePath(Lifecycle):
             raise InvalidTimeError(
                 f"t: time went backwards: t = {tf} after the previous sample at {t_last}"
             )
+        clock_jump = False
+        if initialized and S[lay.HOLD] != 0.0 and tf - t_last > self._max_time_gap:
+            # (the first update after a reset may come at any later time)
+            countable, valid = True, None
+            if hold:  # only valid samples count towards re-acquiring the clock
+                countable, valid, _ = self._gate.check(lam_u if measured else None, om, None, None)
+                if not countable:
+                    self._clock_run = []
+            if countable and self._clock_agrees(tf):
+                clock_jump = True
+                if valid is not None:
+                    lam_u = valid
+            else:
+                raise InvalidTimeError(
+                    f"t: the clock stepped {tf - t_last:.6g} s in one update (t = {tf} after "
+                    f"the previous sample at {t_last}), more than max_time_gap = "
+                    f"{self._max_time_gap:g} s: the sample is rejected and the state kept "
+                    f"({CLOCK_REACQUIRE_AFTER} samples in a row on the new clock re-acquire "
+                    "it; or call reset(t, lam))"
+                )
         rejected = False
-        if hold:
+        if hold and not clock_jump:
             lam_u, om, rejected = self._screen(tf, lam_u, om)
+            _check_omega_bound(om)
+        elif hold:
             _check_omega_bound(om)
         if not initialized:
             self.reset(tf, lam_u, om)
@@ -149,6 +174,10 @@ class ReferencePath(Lifecycle):
         if measured and float(lam_u @ S[lay.LAM : lay.LAM + 4]) < 0.0:
             lam_u = -lam_u  # keep λ⁺ sign-continuous
         recovered = False
+        if clock_jump:  # re-anchor on the new clock (a recovery at this update)
+            self.consecutive_rejected = 0
+            self._reacq.clear()
+            S[lay.PENDING] = lay.PENDING_CLOCK
         if S[lay.PENDING] != lay.PENDING_NONE:
             self._recover(tf, lam_u, om, self._pending_reason())
             recovered = True
@@ -158,19 +187,29 @@ class ReferencePath(Lifecycle):
         ps = self.program_state(tf)
         ten, w0 = float(S[lay.TEN]), float(S[lay.W0])
         out = self._law(ps, lam_u, om, ten, w0, self._k, self._l)
-        if not (np.isfinite(out.eps).all() and math.isfinite(out.omega0_rate)):
-            if self._recovery == "off" or recovered:
+        saturated = False
+        bad = self._runaway_output(out)
+        if bad and not recovered:
+            if self._recovery == "off":
                 raise InvalidValueError(
-                    f"law gave a non-finite command at t = {tf} (|λ| = {ten}, ω0 = {w0})"
+                    f"law gave {bad} at t = {tf} (|λ| = {ten}, ω0 = {w0}); no arm follows it"
                 )
-            self._recover(tf, lam_u, om, "non-finite law output")
+            self._recover(tf, lam_u, om, bad)
             recovered = True
             ps = self.program_state(tf)
             ten, w0 = 1.0, 0.0
             if quat_form:
                 lam_u = S[lay.LAM : lay.LAM + 4].copy()
             out = self._law(ps, lam_u, om, ten, w0, self._k, self._l)
-        saturated = False
+            bad = self._runaway_output(out)
+        if bad:  # after a recovery: the measurements themselves ask for it
+            if not (np.isfinite(out.eps).all() and math.isfinite(out.omega0_rate)):
+                raise InvalidValueError(
+                    f"law gave {bad} at t = {tf} (|λ| = {ten}, ω0 = {w0}); no arm follows it"
+                )
+            n = math.hypot(*out.eps.tolist())  # bounded, direction kept, flagged
+            out = out._replace(eps=out.eps * (self._eps_runaway / n * (1.0 - 2.0**-48)))
+            saturated = True
         if self._eps_limit is not None:
             n = math.sqrt(float(out.eps @ out.eps))
             if n > self._eps_limit:
@@ -192,7 +231,9 @@ class ReferencePath(Lifecycle):
             pending = lay.PENDING_NONFINITE
             y = self._step(tf, dtf, lam_u, om, 1.0, 0.0, out._replace(omega0_rate=0.0))
             lam_n, ten_n, w0_n = y[:4], 1.0, 0.0
-        elif self._recovery == "reset" and (w0_n < -self._omega0_limit or ten_n < self._tensor_min):
+        elif self._recovery == "reset" and (
+            w0_n < -self._omega0_limit or ten_n < self._tensor_min or ten_n > self._tensor_max
+        ):
             pending = lay.PENDING_RUNAWAY
         lam_keep = lam_u if measured else lam_n / math.sqrt(float(lam_n @ lam_n))
         # the closed form's anchor, the flags and the inputs health / last / the gate read
@@ -221,6 +262,35 @@ class ReferencePath(Lifecycle):
         if pending == lay.PENDING_RUNAWAY:  # as the kernel: the values the runaway test saw
             S[lay.PEND_W0], S[lay.PEND_TEN] = w0_n, ten_n
         return Command._new(out.eps, self._frame)
+
+    def _clock_agrees(self, tf: float) -> bool:
+        """Count a sample beyond max_time_gap; True when the clock is to be re-acquired.
+
+        A run is the far samples since the last accepted update, each later than the one
+        before by at most max_time_gap; a sample that does not extend the run starts a new
+        one. The run's CLOCK_REACQUIRE_AFTER-th sample re-acquires (the run is cleared).
+        """
+        S = self.S
+        key = (float(S[lay.T_LAST]), float(S[lay.T_STATE]))
+        run = self._clock_run
+        if not (run and self._clock_key == key and 0.0 < tf - run[-1] <= self._max_time_gap):
+            run = []
+        run.append(tf)
+        self._clock_key = key
+        if len(run) >= CLOCK_REACQUIRE_AFTER:
+            self._clock_run = []
+            return True
+        self._clock_run = run
+        return False
+
+    def _runaway_output(self, out: LawOutput) -> str:
+        """Why the law's output is no command ('' if it is one): non-finite, or |ε| too large."""
+        if not (np.isfinite(out.eps).all() and math.isfinite(out.omega0_rate)):
+            return "a non-finite command"
+        n = math.hypot(*out.eps.tolist())  # no overflow to inf for |ε| ~ 1e300
+        if n > self._eps_runaway:
+            return f"a runaway command |ε| = {n:.4g} rad/s² > eps_runaway = {self._eps_runaway:g}"
+        return ""
 
     def _prediction(self) -> tuple[FloatArray | None, FloatArray | None]:
         """The gate's anchor: the predicted unit λ⁺ and ω at the end of the last update's hold.
@@ -256,7 +326,24 @@ class ReferencePath(Lifecycle):
         )
         if ok:
             self.consecutive_rejected = 0
+            self._reacq.clear()
             return (lam_ok if lam_ok is not None else lam), om, False  # type: ignore[return-value]
+        if (
+            lam_pred is not None
+            and om_pred is not None
+            and self._reacq.observe(gate, lam if self._mode == "measured" else None, om, reason)
+        ):
+            # the prediction has drifted from a measurement stream that agrees with itself:
+            # re-anchor on it (a recovery at this update, module docs of control.gate)
+            n = self.consecutive_rejected
+            self.consecutive_rejected = 0
+            self.S[lay.PENDING] = lay.PENDING_REACQUIRE
+            self.events.append((tf, "reacquired", f"after {n} rejected samples ({reason})"))
+            _log.warning("measurement gate re-acquired at t = %.6g s after %d rejected samples "
+                         "(%s)", tf, n, reason)  # fmt: skip
+            if lam is None or self._mode != "measured":  # strapdown: λ⁺ is the integrated one
+                return lam, om, False  # type: ignore[return-value]
+            return lam / math.sqrt(float(lam @ lam)), om, False
         if lam_pred is None or om_pred is None:
             raise BadMeasurementError(
                 f"measurement at t = {tf} rejected ({reason}) and there is no good state to "

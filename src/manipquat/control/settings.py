@@ -29,7 +29,27 @@ Frame = Literal["body", "inertial"]
 
 #: the settings :meth:`OrientationController.configure` changes
 _SETTINGS = ("program", "k", "l", "sign_rule", "eps_limit", "on_bad_measurement", "gate",
-             "recovery", "omega0_limit", "tensor_min")  # fmt: skip
+             "recovery", "omega0_limit", "tensor_min", "tensor_max", "max_time_gap",
+             "eps_runaway")  # fmt: skip
+
+#: defaults of the runaway and clock guards (docs/robustness.md §4, §6)
+TENSOR_MAX = 10.0
+MAX_TIME_GAP = 1.0
+EPS_RUNAWAY = 1e5
+
+
+def _bound(x: Any, name: str, lower: float) -> float:
+    """A bound > ``lower``; ``math.inf`` disables the guard."""
+    if isinstance(x, (bool, str, bytes)):
+        raise ConfigError(f"{name}: expected a number > {lower:g} (inf disables), got {x!r}")
+    try:
+        f = float(x)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name}: expected a number > {lower:g} (inf disables), "
+                          f"got {x!r}") from None  # fmt: skip
+    if not f > lower:  # NaN too
+        raise ConfigError(f"{name}: expected a number > {lower:g} (inf disables), got {f}")
+    return f
 
 
 def _fixed(name: str, doc: str) -> Any:
@@ -79,6 +99,12 @@ class Settings:
     recovery = _setting("recovery", "_recovery", "``'reset'`` or ``'off'``.")
     omega0_limit = _setting("omega0_limit", "_omega0_limit", "Runaway threshold on −ω0 [1/s].")
     tensor_min = _setting("tensor_min", "_tensor_min", "Runaway threshold on |λ|.")
+    tensor_max = _setting("tensor_max", "_tensor_max",
+                          "Runaway threshold on |λ| from above (the stiffness l/|λ| lost).")
+    max_time_gap = _setting("max_time_gap", "_max_time_gap",
+                            "Largest step t − t_last the clock may take in one update [s].")
+    eps_runaway = _setting("eps_runaway", "_eps_runaway",
+                           "|ε| above which a command is a runaway [rad/s²].")
 
     S: FloatArray
     P: FloatArray
@@ -97,6 +123,9 @@ class Settings:
     _recovery: str
     _omega0_limit: float
     _tensor_min: float
+    _tensor_max: float
+    _max_time_gap: float
+    _eps_runaway: float
     #: the update engine (backend chosen at construction), bound to S and P
     _engine: Engine
     #: ``_engine.run`` while the settings let the kernel run updates, else None
@@ -109,8 +138,9 @@ class Settings:
         Args:
             **settings: any of ``program``, ``k``, ``l``, ``sign_rule``, ``eps_limit``,
                 ``on_bad_measurement``, ``gate``, ``recovery``, ``omega0_limit`` (None: the
-                default 10 (k/2 + √(l/2)) of the gains), ``tensor_min``. They take effect at
-                the next update; the state (and the program sign) is kept.
+                default 10 (k/2 + √(l/2)) of the gains), ``tensor_min``, ``tensor_max``,
+                ``max_time_gap``, ``eps_runaway``. They take effect at the next update; the
+                state (and the program sign) is kept.
 
         Raises:
             ConfigError: an unknown or fixed name (``frame``, ``mode``, ``state_form``), or a
@@ -167,6 +197,12 @@ class Settings:
             if not 0.0 < tmin < 1.0:
                 raise ConfigError(f"tensor_min: expected a value in (0, 1), got {tmin}")
             vals["_tensor_min"] = tmin
+        if "tensor_max" in settings:
+            vals["_tensor_max"] = _bound(settings["tensor_max"], "tensor_max", 1.0)
+        if "max_time_gap" in settings:
+            vals["_max_time_gap"] = _bound(settings["max_time_gap"], "max_time_gap [s]", 0.0)
+        if "eps_runaway" in settings:
+            vals["_eps_runaway"] = _bound(settings["eps_runaway"], "eps_runaway [rad/s²]", 0.0)
         d.update(vals)
         d["_closed_form"] = cf
         self._rebuild(engine="program" in settings or "_engine" not in d)
@@ -186,7 +222,8 @@ class Settings:
         build_params(self.P, k=cf.ks, l=cf.ls, body=self._frame == "body",
                      omega0_limit=self._omega0_limit, tensor_min=self._tensor_min,
                      recovery=self._recovery == "reset", program=self._program,
-                     sign=int(self.S[lay.SIGN]), active=active)  # fmt: skip
+                     sign=int(self.S[lay.SIGN]), active=active, tensor_max=self._tensor_max,
+                     max_time_gap=self._max_time_gap, eps_runaway=self._eps_runaway)  # fmt: skip
         if engine:
             self._engine = Engine(self.S, self.P, self._backend, self._program)
         self._run = self._engine.run if active else None
@@ -202,5 +239,8 @@ class Settings:
         return d
 
     def __setstate__(self, state: dict[str, Any]) -> None:
+        for name, value in (("_tensor_max", TENSOR_MAX), ("_max_time_gap", MAX_TIME_GAP),
+                            ("_eps_runaway", EPS_RUNAWAY)):  # fmt: skip
+            state.setdefault(name, value)  # a controller pickled before these guards
         self.__dict__.update(state)
         self._rebuild(engine=True)

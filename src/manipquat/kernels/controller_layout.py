@@ -4,7 +4,8 @@
 :mod:`.law` and the controller's Python code (:mod:`manipquat.control`) read and write it at
 these offsets; the controller's ``state``, ``health``, ``last`` and ``error`` are views of it.
 ``P`` (:data:`P_LEN`) holds the settings the kernels read: [k, l, body, ω0 limit, |λ| limit,
-recovery, OMEGA_MAX, DT_MAX, program (17, see :mod:`.layout`, program sign applied), active].
+recovery, OMEGA_MAX, DT_MAX, program (17, see :mod:`.layout`, program sign applied), active,
+|λ| limit from above, clock step limit, |ε| runaway limit].
 
 A plain module of integers (no numba), so that the controller can use the offsets without
 loading the compiler.
@@ -66,6 +67,10 @@ S_LEN = 62
 PENDING_NONE = 0.0
 PENDING_RUNAWAY = 1.0
 PENDING_NONFINITE = 2.0
+#: the tolerant gate re-acquires on the measurement (control.gate.Reacquirer)
+PENDING_REACQUIRE = 3.0
+#: the clock is re-acquired after a pause beyond max_time_gap (control.reference)
+PENDING_CLOCK = 4.0
 
 # ---- P: the parameters ------------------------------------------------------------------------
 P_K = 0
@@ -81,6 +86,12 @@ P_PROGRAM = 8
 #: 1: the settings let the kernel run update() (scalar gains, measured λ⁺, tensor states, no
 #: eps_limit, on_bad_measurement="raise", fast=True); 0: every update takes the reference path
 P_ACTIVE = 25
-P_LEN = 26
+#: runaway threshold on |λ| from above (the stiffness l/|λ| lost)
+P_TEN_MAX = 26
+#: the largest step t − t_last the clock may take in one update [s]
+P_TIME_GAP = 27
+#: the |ε| above which a command is a runaway, not a command [rad/s²]
+P_EPS_RUNAWAY = 28
+P_LEN = 29
 #: length of the caller-evaluated program of :func:`controller_update_given` (3 x 16)
 G_LEN = 48

@@ -29,11 +29,14 @@ from .controller_layout import (
     P_ACTIVE,
     P_BODY,
     P_DT_MAX,
+    P_EPS_RUNAWAY,
     P_K,
     P_L,
     P_OMEGA_MAX,
     P_RECOVERY,
     P_TEN_LIMIT,
+    P_TEN_MAX,
+    P_TIME_GAP,
     P_W0_LIMIT,
     PEND_TEN,
     PEND_W0,
@@ -206,13 +209,16 @@ def _law_hold(h, a0, a1, a2, a3, w0c, w1c, w2c, ps, pm, pe, S, P):  # type: igno
     """The law at t (program ``ps``), then :func:`rk4_hold` (``pm``, ``pe``): (code, ε, ω0' at t).
 
     Advances S[TEN], S[W0] and touches nothing else of S. Codes: OK, BAD_INPUT (the law's
-    output is not finite), NONFINITE_STATE (the step is not finite or gives |λ| <= 0); S is
+    output is not finite, or |ε| is above the runaway bound P[P_EPS_RUNAWAY]: the reference path
+    recovers or raises), NONFINITE_STATE (the step is not finite or gives |λ| <= 0); S is
     untouched unless the code is OK.
     """
     k, l, body = P[P_K], P[P_L], P[P_BODY] > 0.5
     ten, w0 = S[TEN], S[W0]
     e0, e1, e2, r1 = law(a0, a1, a2, a3, w0c, w1c, w2c, ps, ten, w0, k, l, body)
     if not math.isfinite(e0 + e1 + e2 + r1):
+        return BAD_INPUT, 0.0, 0.0, 0.0, 0.0
+    if not e0 * e0 + e1 * e1 + e2 * e2 <= P[P_EPS_RUNAWAY] * P[P_EPS_RUNAWAY]:
         return BAD_INPUT, 0.0, 0.0, 0.0, 0.0
     ten_n, w0_n = rk4_hold(h, a0, a1, a2, a3, w0c, w1c, w2c, e0, e1, e2, r1, ten, w0, pm, pe,
                            k, l, body)  # fmt: skip
@@ -228,7 +234,8 @@ def _accepts(t, h, lam, om, S, P):  # type: ignore[no-untyped-def]
 
     Otherwise (settings the kernel does not implement, not reset yet, a recovery or a
     re-anchoring due, a reset without ω still to complete, or an input that update() must
-    reject) the reference path takes the call.
+    reject: a clock step t − t_last above P[P_TIME_GAP] after an update among them) the
+    reference path takes the call.
     """
     w0c, w1c, w2c = om[0], om[1], om[2]
     n2 = lam[0] * lam[0] + lam[1] * lam[1] + lam[2] * lam[2] + lam[3] * lam[3]
@@ -247,6 +254,7 @@ def _accepts(t, h, lam, om, S, P):  # type: ignore[no-untyped-def]
         and h <= P[P_DT_MAX]
         and w0c * w0c + w1c * w1c + w2c * w2c <= om_max * om_max
         and t >= tl - 1e-9 * max(1.0, abs(tl))
+        and (t - tl <= P[P_TIME_GAP] or S[HOLD] == 0.0)
     )
 
 
@@ -289,7 +297,9 @@ def _update(t, h, lam, om, S, P, out, ps, pm, pe):  # type: ignore[no-untyped-de
     S[REJECTED] = 0.0
     S[RECOVERED] = 0.0
     out[0], out[1], out[2] = e0, e1, e2
-    if P[P_RECOVERY] > 0.5 and (S[W0] < -P[P_W0_LIMIT] or S[TEN] < P[P_TEN_LIMIT]):
+    if P[P_RECOVERY] > 0.5 and (
+        S[W0] < -P[P_W0_LIMIT] or S[TEN] < P[P_TEN_LIMIT] or S[TEN] > P[P_TEN_MAX]
+    ):
         S[PENDING] = PENDING_RUNAWAY
         S[PEND_W0], S[PEND_TEN] = S[W0], S[TEN]
         return RECOVERY_DUE
@@ -302,8 +312,9 @@ def controller_update(t, h, lam, om, S, P, out):  # type: ignore[no-untyped-def]
 
     Reads the measured λ⁺ (4, any length and sign) and ω (3, the law's frame) at t, writes ε
     to ``out`` and advances the packed state S over the hold h (module docs). Returns
-    :data:`~.layout.OK`; :data:`~.layout.RECOVERY_DUE` when ω0 < −limit or |λ| < limit after
-    the step (S[PENDING] is set: the next update recovers); :data:`~.layout.BAD_INPUT` for a
+    :data:`~.layout.OK`; :data:`~.layout.RECOVERY_DUE` when ω0 < −limit or |λ| is outside
+    its limits after the step (S[PENDING] is set: the next update recovers);
+    :data:`~.layout.BAD_INPUT` for a
     call the kernel leaves to the reference path (see :func:`_accepts`) and
     :data:`~.layout.NONFINITE_STATE` for a non-finite command or state. S is untouched in the
     last two cases.

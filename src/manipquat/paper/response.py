@@ -120,7 +120,11 @@ def _gain(x: Any, name: str) -> Gain:
     if isinstance(x, (bool, np.bool_)):
         raise TypeError(f"{name}: expected a real number or a quaternion (4,), got bool")
     if isinstance(x, (float, int)):  # fast path: the laws validate on every call
-        g = float(x)
+        try:
+            g = float(x)
+        except OverflowError:  # an int beyond the float range
+            raise InvalidGainError(f"{name}: expected a finite gain, got a value beyond the "
+                                   "float range") from None  # fmt: skip
         if not math.isfinite(g):
             raise InvalidGainError(f"{name}: expected a finite gain, got {g}")
         return g
@@ -429,6 +433,12 @@ def error_response(
         ShapeError, InvalidQuaternionError: wrong shapes or non-finite μ0, μ0'.
     """
     kk, ll = validate_gains(k, l, side)
+    if isinstance(mu0, (np.ndarray, list, tuple)) and len(mu0) == 8:  # a pose error M0
+        raise ShapeError(
+            "mu0", "shape (4,) (w, x, y, z)", (8,),
+            "a pose error M0: use manipquat.paper.pose.pose_error_response, or "
+            "PoseController.predicted_error",
+        )  # fmt: skip
     m0 = _quat4(mu0, "mu0")
     d0 = _quat4(dmu0, "dmu0")
     tt = _times(t)
@@ -584,7 +594,7 @@ def _settling_dimensionless(zeta: float, tol: float) -> float:
     if wd2 > 0.0:
         half = math.pi / math.sqrt(wd2)
         decay = zeta * half  # ln of the ratio of successive extrema of |f|
-        n = int(math.log(1.0 / tol) / decay)
+        n = int(-math.log(tol) / decay)  # not log(1/tol): 1/tol overflows for subnormal tol
         for _ in range(4):  # rounding of the closed form; one step is enough
             if math.exp(-(n + 1) * decay) >= tol:
                 n += 1

@@ -24,15 +24,22 @@ Frames: ``_body`` quantities are projections on the end-link axes X (Pinocchio
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
 
 from .. import _validate as v
 from .._validate import FloatArray
-from ..exceptions import InvalidJointStateError, ShapeError, SingularConfigurationError
+from ..exceptions import (
+    InvalidJointStateError,
+    ShapeError,
+    SingularConfigurationError,
+    SingularityWarning,
+)
 
 __all__ = [
+    "NEAR_SINGULAR_TOL",
     "SINGULAR_TOL",
     "ddq_from_eps_body",
     "ddq_from_eps_inertial",
@@ -50,6 +57,11 @@ __all__ = [
 
 SINGULAR_TOL = 1e-12
 """Smallest |cos β| accepted by the inverse formulas (3.10), (3.11), Remark 6."""
+
+NEAR_SINGULAR_TOL = 0.05
+"""|cos β| below which the inverse formulas warn (SingularityWarning): the band where a
+``Manipulator`` damps its solve by default (``singularity_threshold`` = 0.05). The
+formulas stay exact there, but q̈ grows like 1/cos β (1e8 rad/s² at |cos β| = 1e-9)."""
 
 
 # ---------------------------------------------------------------------------
@@ -95,15 +107,28 @@ def _compatible(*named: tuple[str, FloatArray]) -> None:
 
 
 def _cos_beta_checked(cb: FloatArray, what: str) -> None:
-    """Raise SingularConfigurationError where |cos β| < SINGULAR_TOL."""
+    """Raise SingularConfigurationError where |cos β| < SINGULAR_TOL; warn below NEAR_SINGULAR_TOL.
+
+    The warning is a :class:`~manipquat.exceptions.SingularityWarning`, as the
+    ``Manipulator`` path issues when it damps near a singularity.
+    """
     m = np.abs(cb)
-    if np.any(m < SINGULAR_TOL):
-        worst = float(m.min())
+    if m.size == 0:
+        return
+    worst = float(m.min())
+    if worst < SINGULAR_TOL:
         raise SingularConfigurationError(
             f"{what} divides by cos β, and |cos β| = {worst:.3g} < {SINGULAR_TOL:g} "
             "(gimbal lock at β = ±π/2: axes 1 and 3 are aligned)",
             measure=worst,
             threshold=SINGULAR_TOL,
+        )
+    if worst < NEAR_SINGULAR_TOL:
+        warnings.warn(
+            f"{what} divides by cos β, and |cos β| = {worst:.3g} < {NEAR_SINGULAR_TOL:g}: "
+            "near gimbal lock the joint rates and accelerations grow like 1/cos β",
+            SingularityWarning,
+            stacklevel=3,
         )
 
 
@@ -327,6 +352,9 @@ def ddq_from_eps_body(q: Any, dq: Any, eps: Any) -> FloatArray:
 
     Raises:
         SingularConfigurationError: |cos β| < SINGULAR_TOL.
+
+    Warns:
+        SingularityWarning: |cos β| < NEAR_SINGULAR_TOL (0.05).
     """
     qa = _joint3(q, "q")
     d = _joint3(dq, "dq")

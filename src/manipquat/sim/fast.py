@@ -49,7 +49,7 @@ from ..kernels.layout import NONFINITE_JOINTS, NONFINITE_STATE, OK, RECOVERY_DUE
 from ..kernels.status import status_error
 from ._fast_run import _TO_CONTROLLER, ArmRun, RigidRun, Run
 from .plants import ManipulatorPlant, RigidBody
-from .result import SimResult
+from .result import SimResult, check_step_cap
 
 __all__ = ["FastLoop", "simulate_fast"]
 
@@ -208,6 +208,7 @@ def simulate_fast(
     t0: float = 0.0,
     progress: Callable[[float], None] | None = None,
     backend: str = "auto",
+    max_steps: int | None = None,
 ) -> SimResult:
     """Sampled closed loop at the controller rate 1/dt, one kernel call per step (module docs).
 
@@ -227,6 +228,8 @@ def simulate_fast(
         backend: ``"numba"`` (the kernels compiled; needs numba and a PlaneEulerTurn or
             ConstantOrientation program), ``"python"`` (the same kernels interpreted) or
             ``"auto"`` (numba when available). Same numbers (tests: 1e-12).
+        max_steps: the most steps a run may take (default: a record of 512 MiB,
+            :func:`~manipquat.sim.result.check_step_cap`); refused before allocating.
 
     Returns:
         SimResult (``meta["engine"] = "fast"``, ``meta["backend"]``).
@@ -253,11 +256,13 @@ def simulate_fast(
     if isinstance(plant, RigidBody):
         if plant.max_accel is not None:
             raise ConfigError("simulate_fast: RigidBody(max_accel=...) is not supported")
+        check_step_cap(n_steps, 4, 3, max_steps, "simulate_fast")
         lam0, om0 = plant.initial_state(q0, dq0)
         controller.reset(t0f, lam0, om0 if body else quat._matrix1(lam0) @ om0)
         run: Run = RigidRun(controller, h, n_steps, name, lam0, om0)
     elif hasattr(m, "end_link") and hasattr(m, "_pinocchio_pass"):
         mp = ManipulatorPlant(m)
+        check_step_cap(n_steps, mp.nq, mp.nv, max_steps, "simulate_fast")
         qa, dqa = mp.initial_state(q0, dq0)
         m.reset_sign()
         s = m.end_link(qa, dqa)

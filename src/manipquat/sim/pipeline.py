@@ -6,6 +6,7 @@ them at each control tick.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import deque
 from typing import Any
@@ -14,9 +15,12 @@ import numpy as np
 
 from .. import quaternion as quat
 from .._validate import FloatArray
+from ..control.gate import Reacquirer
 from ..exceptions import ConfigError
 from .plants import ManipulatorPlant, Measurement
 from .sensors import ActuatorModel, BadMeasurementError, Disturbance, SensorModel, rotate_by_vector
+
+_log = logging.getLogger(__name__)
 
 __all__: list[str] = []
 
@@ -89,6 +93,8 @@ class _Pipeline:
         self.last_rejected = False
         self.consecutive = 0
         self.n_rejected = 0
+        self.n_reacquired = 0
+        self.reacq = Reacquirer()
         self.good: tuple[float, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
         self.lam_ref: FloatArray | None = None
         self.fired: set[int] = set()
@@ -185,7 +191,17 @@ class _Pipeline:
                     )
                 om_pred = omg + eps_last * dtp
             ok, lam_ok, reason = gate.check(None if self.gyro else lam_m, om, lam_pred, om_pred)
+            if (
+                not ok
+                and self.good is not None
+                and self.reacq.observe(gate, None if self.gyro else lam_m, om, reason)
+            ):  # the last good sample is stale: re-acquire on the measurements (control.gate)
+                ok, lam_ok = True, None
+                self.n_reacquired += 1
+                _log.warning("simulated gate re-acquired at t = %.6g s after %d rejected "
+                             "samples (%s)", t, self.consecutive, reason)  # fmt: skip
             if ok:
+                self.reacq.clear()
                 self.consecutive = 0
                 if lam_ok is not None:
                     lam_m = lam_ok

@@ -2,21 +2,29 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import re
+import stat
+import tempfile
+import time
+import zipfile
+import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .. import quaternion as quat
 from .._validate import FloatArray
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, ResultFileError
 from ..paper.response import error_response
 
-__all__ = ["SimResult"]
+__all__ = ["MAX_RECORD_BYTES", "SimResult", "check_step_cap", "record_bytes_per_step"]
 
 
 # ---------------------------------------------------------------------------
@@ -83,6 +91,12 @@ class SimResult:
     health: FloatArray = field(default_factory=lambda: np.zeros(0))
     damped: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
+    #: what :meth:`load` checks of a subclass's own arrays: their trailing shapes, the ones
+    #: that may hold NaN, and the (q, q̇) column counts of its rigid body
+    _TRAILING_EXTRA: ClassVar[dict[str, tuple[int | None, ...]]] = {}
+    _NAN_EXTRA: ClassVar[frozenset[str]] = frozenset()
+    _FREE_BODY_COLUMNS: ClassVar[tuple[int, int]] = (4, 3)
+
     @property
     def n_damped(self) -> int:
         """Number of steps whose ε → q̈ map was damped (near a singularity)."""
@@ -147,38 +161,91 @@ class SimResult:
         return float(np.max(np.abs(self.error - self.predicted_error())))
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the run to a ``.npz`` file (``meta`` as JSON); returns the path."""
+        """Write the run to a ``.npz`` file (``meta`` as JSON); returns the path.
+
+        Atomic: everything is encoded first, written to a temporary file in the target's
+        folder, flushed to disk and then renamed over the target, so an existing file is
+        either replaced whole or left as it was (also when the process is killed mid-save).
+        The hidden ``.<name>.*.part`` file a killed save leaves behind is removed by the next
+        save of the same target (only such files of this user, older than a minute).
+
+        Raises:
+            ResultFileError: ``meta`` is not JSON-encodable (e.g. a numpy scalar: convert it
+                with ``float()``/``int()`` or ``.tolist()``), or the file cannot be written;
+                the target is untouched.
+        """
         p = Path(path)
-        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "meta"}
         try:
-            with open(p, "wb") as fh:
-                np.savez_compressed(fh, meta=np.array(json.dumps(self.meta)), **arrays)
+            meta_json = json.dumps(self.meta)
+        except (TypeError, ValueError, RecursionError) as exc:
+            raise ResultFileError(
+                str(p), f"meta cannot be written as JSON ({exc}); store plain Python values "
+                "(float(), int(), .tolist()); nothing was written"
+            ) from None
+        arrays: dict[str, Any] = {f.name: np.asarray(getattr(self, f.name)) for f in fields(self)
+                                  if f.name != "meta"}  # fmt: skip
+        for name, a in arrays.items():
+            if a.dtype.kind not in "fb":
+                raise ResultFileError(str(p), f"array {name!r} has dtype {a.dtype}, expected "
+                                      "float or bool; nothing was written")  # fmt: skip
+        folder = p.parent
+        _remove_stale_parts(p)
+        tmp = None
+        try:
+            fd, tmp = tempfile.mkstemp(prefix="." + p.name + ".", suffix=".part", dir=folder)
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(fh, meta=np.array(meta_json), **arrays)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.chmod(tmp, _new_file_mode(p))
+            os.replace(tmp, p)
+            tmp = None
+            _fsync_folder(folder)
         except OSError as exc:
-            raise ConfigError(f"cannot write {str(p)!r}: {exc.strerror or exc}") from None
+            raise ResultFileError(str(p), f"cannot write: {exc.strerror or exc}") from None
+        finally:
+            if tmp is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
         return p
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> SimResult:
-        """Read a run written by :meth:`save`."""
+    def load(cls, path: str | os.PathLike[str], *, max_bytes: int | None = None) -> SimResult:
+        """Read a run written by :meth:`save`, trusting nothing in the file.
+
+        Before anything is decompressed the zip directory is checked: only the member names
+        of a SimResult, each array's header (dtype, shape) matching its stored size, and a
+        total size within ``max_bytes``, and (from the headers alone) every array of
+        N = len(t) rows with its trailing shape, ``dq`` and ``ddq`` alike. Then the values:
+        float arrays finite (``omega0``, ``singularity`` and ``health`` may be NaN), ``t``
+        strictly increasing, and the metadata a JSON object nested at most 64 deep.
+
+        Args:
+            path: the ``.npz`` file.
+            max_bytes: the largest decompressed size accepted [bytes]; default
+                :data:`MAX_RECORD_BYTES` (what ``simulate`` records under its default step
+                cap); raise it to read a larger run.
+
+        Raises:
+            ResultFileError: the file is missing, empty, not a zip, damaged, too large, or
+                not a SimResult; the message names the file and what is wrong.
+        """
         p = Path(path)
-        try:
-            with np.load(p, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise ConfigError(f"cannot read simulation result {str(p)!r}: {exc}") from None
+        limit = MAX_RECORD_BYTES if max_bytes is None else _limit(max_bytes)
         names = [f.name for f in fields(cls)]
-        missing = [n for n in names if n not in data and n not in _OPTIONAL_FIELDS]
-        if missing:
-            raise ConfigError(f"{str(p)!r} is not a manipquat SimResult (missing {missing})")
-        try:
-            meta = json.loads(str(data.pop("meta")))
-        except ValueError as exc:
-            raise ConfigError(f"{str(p)!r}: metadata is not valid JSON ({exc})") from None
-        if not isinstance(meta, dict):
-            raise ConfigError(f"{str(p)!r}: metadata is not a JSON object")
-        arrays = {n: data[n] for n in names if n != "meta" and n in data}
-        _check_shapes(p, arrays)
-        return cls(meta=meta, **arrays)
+        required = {n for n in names if n not in _OPTIONAL_FIELDS and n != "meta"}
+
+        def check_headers(shapes: dict[str, tuple[int, ...]]) -> None:
+            missing = [n for n in names if n in required and n not in shapes]
+            if missing:
+                raise ResultFileError(str(p), f"not a manipquat SimResult (missing {missing})")
+            trailing = {**_TRAILING, **cls._TRAILING_EXTRA}
+            _check_shapes(p, shapes, trailing, cls._FREE_BODY_COLUMNS)
+
+        data, meta_text = _read_npz(p, limit, set(names), check_headers)
+        meta = _parse_meta(p, meta_text)
+        _check_values(p, data, _NAN_FIELDS | cls._NAN_EXTRA)
+        return cls(meta=meta, **data)
 
     def equals(self, other: SimResult) -> bool:
         """Whether every array and the metadata are identical."""
@@ -222,33 +289,297 @@ _TRAILING: dict[str, tuple[int | None, ...]] = {
 }
 
 
-def _check_shapes(p: Path, arrays: dict[str, Any]) -> None:
-    """Raise ConfigError (naming the file) unless the arrays share N and their trailing shapes.
+def _check_shapes(
+    p: Path,
+    shapes: dict[str, tuple[int, ...]],
+    trailing: dict[str, tuple[int | None, ...]],
+    free_body: tuple[int, int],
+) -> None:
+    """Raise ResultFileError (naming the file) unless the arrays share N and their trailing shapes.
 
-    Optional fields may be empty (files written before they existed).
+    ``shapes`` are the members' shapes as their .npy headers state them (checked before any
+    array is decompressed). Optional fields may be empty (files written before they existed).
+    ``dq`` and ``ddq`` have one shape; ``q`` has theirs (a manipulator) or is λ⁺ (N, 4) with
+    rates (N, 3) (a rigid body).
     """
-    t = np.asarray(arrays["t"])
-    if t.ndim != 1 or t.size == 0:
-        raise ConfigError(f"{str(p)!r}: 't' must be a non-empty 1-D array, got shape {t.shape}")
-    n = t.shape[0]
-    for name, a in arrays.items():
-        a = np.asarray(a)
-        if name in _OPTIONAL_FIELDS and a.size == 0:
+    t = shapes["t"]
+    if len(t) != 1 or t[0] == 0:
+        raise ResultFileError(str(p), f"'t' must be a non-empty 1-D array, got shape {t}")
+    n = t[0]
+    for name, shape in shapes.items():
+        if name in _OPTIONAL_FIELDS and 0 in shape:
             continue
-        want = _TRAILING.get(name)
+        want = trailing.get(name)
         if want is None:
             continue
-        ok = a.ndim == 1 + len(want) and a.shape[0] == n
-        ok = ok and all(w is None or w == g for w, g in zip(want, a.shape[1:], strict=False))
+        ok = len(shape) == 1 + len(want) and shape[0] == n
+        ok = ok and all(w is None or w == g for w, g in zip(want, shape[1:], strict=False))
         if not ok:
-            shape = ", ".join(["N"] + ["n" if w is None else str(w) for w in want])
-            raise ConfigError(
-                f"{str(p)!r}: array {name!r} has shape {a.shape}, expected ({shape},) "
+            expected = ", ".join(["N"] + ["n" if w is None else str(w) for w in want])
+            raise ResultFileError(
+                str(p), f"array {name!r} has shape {shape}, expected ({expected},) "
                 f"with N = {n} (the length of 't'); the file is truncated or not a SimResult"
             )
+    q, dq, ddq = shapes["q"][1], shapes["dq"][1], shapes["ddq"][1]
+    if dq != ddq or not (q == dq or (q, dq) == free_body):
+        fq, fv = free_body
+        raise ResultFileError(
+            str(p), f"arrays 'q', 'dq', 'ddq' have {q}, {dq}, {ddq} columns: expected one "
+            f"count n for all three (a manipulator) or {fq}, {fv}, {fv} (a rigid body)"
+        )
 
 
 #: SimResult fields added after the first file format (files without them still load).
 _OPTIONAL_FIELDS = ("saturated", "linear", "rejected", "recovered", "health", "damped")
+#: the boolean fields; every other array is float64
+_BOOL_FIELDS = frozenset({"limit_flags", "saturated", "linear", "rejected", "recovered", "damped"})
+#: float fields that may hold NaN (a rigid body has no singularity measure, an alternative law
+#: no ω0, and health is NaN before the first update after a reset); all others must be finite
+_NAN_FIELDS = frozenset({"omega0", "singularity", "health"})
+
+#: The record size simulate() accepts by default and SimResult.load reads by default [bytes].
+MAX_RECORD_BYTES = 2**29
+#: the largest metadata member accepted [bytes] and its deepest nesting of arrays and objects
+_MAX_META_BYTES = 16 * 2**20
+_MAX_META_DEPTH = 64
 
 
+def record_bytes_per_step(
+    nq: int, nv: int, extra: dict[str, tuple[int | None, ...]] | None = None
+) -> int:
+    """Bytes one recorded sample takes in a SimResult of a plant with nq coordinates, nv rates.
+
+    The sum over the arrays of ``_TRAILING`` and ``extra`` (a subclass's own arrays; float64
+    8 bytes, bool 1 byte per entry).
+    """
+    total = 0
+    for name, tail in {**_TRAILING, **(extra or {})}.items():
+        width = 1
+        for w in tail:
+            width *= (nq if name == "q" else nv) if w is None else w
+        total += width * (1 if name in _BOOL_FIELDS else 8)
+    return total
+
+
+def check_step_cap(
+    n_steps: int,
+    nq: int,
+    nv: int,
+    max_steps: Any,
+    where: str,
+    extra: dict[str, tuple[int | None, ...]] | None = None,
+) -> None:
+    """Refuse a run whose record would exceed the step cap, before anything is allocated.
+
+    The default cap is :data:`MAX_RECORD_BYTES` / :func:`record_bytes_per_step` (about 1.8
+    million steps for a rigid body or the wrist: minutes on the reference engine, seconds on
+    the fast one; docs/robustness.md). ``max_steps`` (an integer >= 1) replaces it.
+
+    Raises:
+        ConfigError: the run has more steps than the cap (the message says how to raise it),
+            or ``max_steps`` is not an integer >= 1.
+    """
+    per_step = record_bytes_per_step(nq, nv, extra)
+    if max_steps is None:
+        cap = MAX_RECORD_BYTES // per_step
+    elif isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or (
+        max_steps < 1
+    ):
+        raise ConfigError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
+    else:
+        cap = int(max_steps)
+    if n_steps > cap:
+        gib = (n_steps + 1) * per_step / 2**30
+        raise ConfigError(
+            f"{where}: {n_steps} steps is more than the cap of {cap} (the record alone would "
+            f"take {gib:.3g} GiB at {per_step} bytes a step); increase dt, shorten the "
+            f"duration, or pass max_steps={n_steps} to allow it"
+        )
+
+
+def _limit(max_bytes: Any) -> int:
+    if isinstance(max_bytes, bool) or not isinstance(max_bytes, (int, np.integer)) or max_bytes < 1:
+        raise ConfigError(f"max_bytes: expected an integer >= 1 [bytes], got {max_bytes!r}")
+    return int(max_bytes)
+
+
+def _new_file_mode(p: Path) -> int:
+    """The permission bits the saved file gets: the replaced file's, else 0o666 minus umask."""
+    try:
+        return stat.S_IMODE(os.stat(p).st_mode)
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
+#: a save's temporary file is left behind by a killed save; older than this it is stale [s]
+_STALE_PART_AGE = 60.0
+
+
+def _remove_stale_parts(p: Path) -> None:
+    """Delete the temporary files killed saves of ``p`` left (exact mkstemp pattern, ours, old)."""
+    pattern = re.compile(re.escape("." + p.name + ".") + r"[A-Za-z0-9_]{8}\.part")
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    try:
+        entries = list(os.scandir(p.parent))
+    except OSError:
+        return
+    now = time.time()
+    for entry in entries:
+        if not pattern.fullmatch(entry.name):
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+            if not stat.S_ISREG(st.st_mode) or (uid is not None and st.st_uid != uid):
+                continue
+            if now - st.st_mtime > _STALE_PART_AGE:
+                os.unlink(entry.path)
+        except OSError:
+            continue
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make the rename durable (POSIX; a no-op where folders cannot be opened)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _member_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> tuple[tuple[int, ...], Any, int]:
+    """(shape, dtype, header length) of one .npy member, read without decompressing its data."""
+    with zf.open(info) as fh:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+        else:
+            shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+        return tuple(shape), dtype, fh.tell()
+
+
+def _read_npz(
+    p: Path,
+    limit: int,
+    allowed: set[str],
+    check_headers: Callable[[dict[str, tuple[int, ...]]], None],
+) -> tuple[dict[str, Any], str]:
+    """The arrays and the metadata text of a result file.
+
+    Every member's header is read and checked (dtype, stored size) and ``check_headers`` is
+    given all array shapes before any member's data is decompressed.
+    """
+    where = str(p)
+    try:
+        st = os.stat(p)
+    except OSError as exc:
+        raise ResultFileError(where, f"cannot read: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ResultFileError(where, "not a regular file (a SimResult is a .npz file)")
+    if st.st_size == 0:
+        raise ResultFileError(where, "the file is empty (not a SimResult)")
+    try:
+        with zipfile.ZipFile(p) as zf:
+            infos = zf.infolist()
+            names = [i.filename for i in infos]
+            keys = [n[:-4] if n.endswith(".npy") else n for n in names]
+            unknown = sorted({k for k, n in zip(keys, names, strict=True)
+                              if k not in allowed or not n.endswith(".npy")})  # fmt: skip
+            if unknown:
+                raise ResultFileError(where, f"not a SimResult: unknown members {unknown[:5]}")
+            if len(set(keys)) != len(keys):
+                raise ResultFileError(where, "not a SimResult: a member is stored twice")
+            if "meta" not in keys:
+                raise ResultFileError(where, "not a manipquat SimResult (missing ['meta'])")
+            total = sum(i.file_size for i in infos)
+            if total > limit:
+                raise ResultFileError(
+                    where, f"holds {total} bytes uncompressed, more than max_bytes = {limit}; "
+                    "pass SimResult.load(path, max_bytes=...) to read a larger run"
+                )
+            shapes: dict[str, tuple[int, ...]] = {}
+            for info, key in zip(infos, keys, strict=True):
+                shape, dtype, head = _member_header(zf, info)
+                _check_member(where, key, shape, dtype, head, info.file_size)
+                if key != "meta":
+                    shapes[key] = shape
+            check_headers(shapes)
+            data: dict[str, Any] = {}
+            meta_text = ""
+            for info, key in zip(infos, keys, strict=True):
+                with zf.open(info) as fh:
+                    a = np.lib.format.read_array(fh, allow_pickle=False)
+                if key == "meta":
+                    meta_text = str(a)
+                else:
+                    data[key] = a.astype(np.float64) if a.dtype.kind == "f" else a
+            return data, meta_text
+    except ResultFileError:
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError,
+            NotImplementedError, RuntimeError) as exc:  # fmt: skip
+        raise ResultFileError(
+            where, f"damaged or not a .npz result file ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def _check_member(where: str, key: str, shape: tuple[int, ...], dtype: Any, head: int,
+                  size: int) -> None:  # fmt: skip
+    """A member's dtype is the field's, and its stored size is exactly what its header says."""
+    if key == "meta":
+        if dtype.kind != "U" or shape != ():
+            raise ResultFileError(where, f"'meta' is {dtype} {shape}, expected a JSON text")
+        if size > _MAX_META_BYTES:
+            raise ResultFileError(where, f"'meta' holds {size} bytes, more than "
+                                  f"{_MAX_META_BYTES}")  # fmt: skip
+    elif key in _BOOL_FIELDS:
+        if dtype.kind != "b":
+            raise ResultFileError(where, f"array {key!r} has dtype {dtype}, expected bool")
+    elif dtype.kind != "f" or dtype.itemsize > 16:
+        raise ResultFileError(where, f"array {key!r} has dtype {dtype}, expected float64")
+    count = 1
+    for d in shape:
+        count *= d
+    if size != head + count * dtype.itemsize:
+        raise ResultFileError(
+            where, f"member {key!r} stores {size} bytes, but its header ({dtype} {shape}) "
+            f"says {head + count * dtype.itemsize}: the file is damaged"
+        )
+
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def _parse_meta(p: Path, text: str) -> dict[str, Any]:
+    """The metadata object, its nesting bounded before the parser recurses into it."""
+    bare = np.frombuffer(_JSON_STRING.sub("", text).encode("utf-8", "replace"), dtype=np.uint8)
+    step = (np.isin(bare, (ord("["), ord("{"))).astype(np.int64)
+            - np.isin(bare, (ord("]"), ord("}"))).astype(np.int64))  # fmt: skip
+    if step.size and int(np.cumsum(step).max()) > _MAX_META_DEPTH:
+        raise ResultFileError(str(p), f"metadata is nested more than {_MAX_META_DEPTH} deep")
+    try:
+        meta = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise ResultFileError(str(p), f"metadata is not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ResultFileError(str(p), "metadata is not a JSON object")
+    return meta
+
+
+def _check_values(p: Path, data: dict[str, Any], nan_fields: frozenset[str]) -> None:
+    """Finite floats (NaN allowed only where a run writes it) and a strictly increasing t."""
+    for name, a in data.items():
+        if a.dtype.kind != "f":
+            continue
+        bad = np.isinf(a) if name in nan_fields else ~np.isfinite(a)
+        if bad.any():
+            raise ResultFileError(str(p), f"array {name!r} holds non-finite values")
+    t = data["t"]
+    if t.size > 1 and not bool(np.all(np.diff(t) > 0.0)):
+        raise ResultFileError(str(p), "'t' is not strictly increasing")

@@ -80,8 +80,9 @@ def _nonneg(x: Any, name: str, unit: str) -> float:
 def _vec3_or_scalar(x: Any, name: str) -> FloatArray:
     try:
         a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}: expected a number or 3 numbers, got {x!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name}: expected a finite number or 3 finite numbers, got "
+                          f"{x!r}") from None  # fmt: skip
     if a.ndim == 0:
         a = np.full(3, float(a))
     if a.shape != (3,) or not np.isfinite(a).all():
@@ -121,7 +122,7 @@ class Fault:
     joint: int = 0
 
     def __post_init__(self) -> None:
-        if self.kind not in FAULT_KINDS:
+        if not isinstance(self.kind, str) or self.kind not in FAULT_KINDS:
             raise ConfigError(f"Fault.kind: expected one of {FAULT_KINDS}, got {self.kind!r}")
         object.__setattr__(self, "t_start", v.time(self.t_start, "Fault.t_start"))
         object.__setattr__(self, "duration", _nonneg(self.duration, "Fault.duration", "[s]"))
@@ -214,6 +215,8 @@ class SensorModel:
             isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))
         ):
             raise ConfigError(f"seed: expected an integer or None, got {self.seed!r}")
+        if self.seed is not None and self.seed < 0:
+            raise ConfigError(f"seed: expected an integer >= 0 (numpy's seeds), got {self.seed}")
 
     @classmethod
     def from_dict(cls, data: Any) -> SensorModel:
