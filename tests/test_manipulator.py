@@ -32,6 +32,7 @@ from manipquat.exceptions import (
 from manipquat.kernels import kinematics as K
 from manipquat.kernels._jit import interpreted
 from manipquat.robot.manipulator import EXAMPLE_ROBOTS, EndLinkState, Manipulator
+from manipquat.robot.reference import null_space_target
 
 REPO = Path(__file__).resolve().parents[1]
 URDF = REPO / "urdf" / "wrist3r.urdf"
@@ -415,28 +416,29 @@ def test_panda_task_exact_with_posture_term(panda, frame):
 
 
 def test_panda_posture_term_lives_in_the_null_space(panda):
-    """q̈(K) − q̈(K = 0) is in ker J, non-zero, and the posture term z has z·q̈_null >= 0."""
+    """q̈(K) − q̈(K = 0) is in ker J, non-zero, and the null-space target z (posture and
+    limit terms, numpy reference) has z·q̈_null >= 0."""
     rng = np.random.default_rng(14)
-    kp, kd = panda.posture_kp, panda.posture_kd
+    kp, kd, kl = panda.posture_kp, panda.posture_kd, panda.limit_kp
     try:
         for q, dq in arm_states(panda, rng, 30):
             eps = rng.uniform(-3, 3, 3)
-            panda.posture_kp, panda.posture_kd = kp, kd
+            panda.posture_kp, panda.posture_kd, panda.limit_kp = kp, kd, kl
             with_posture = panda.joint_accelerations(q, dq, eps)
-            panda.posture_kp = panda.posture_kd = 0.0
+            z = null_space_target(panda, q, dq)
+            panda.posture_kp = panda.posture_kd = panda.limit_kp = 0.0
             min_norm = panda.joint_accelerations(q, dq, eps)
             j = panda.end_link(q, dq).jac_body
             diff = with_posture - min_norm
             assert np.abs(j @ diff).max() < 1e-9
             assert np.linalg.norm(diff) > 1e-3
-            z = -kp * (q - panda.posture) - kd * dq
             assert z @ diff >= -1e-9
             # minimum norm: min_norm is orthogonal to ker J (lies in the row space of J)
             assert (
                 np.abs(min_norm - j.T @ np.linalg.lstsq(j.T, min_norm, rcond=None)[0]).max() < 1e-9
             )
     finally:
-        panda.posture_kp, panda.posture_kd = kp, kd
+        panda.posture_kp, panda.posture_kd, panda.limit_kp = kp, kd, kl
 
 
 def test_ur5_six_joint_and_inertial_solves(ur5):
@@ -481,6 +483,7 @@ def test_ur5_wrist_only_reduced_model():
     assert same.joint_names == m.joint_names
 
 
+@pytest.mark.filterwarnings("ignore::manipquat.exceptions.JointLimitWarning")  # γ beyond ±π
 def test_continuous_joint_is_mapped_to_an_angle(tmp_path):
     """A continuous γ joint (Pinocchio nq = 2) behaves like the revolute wrist, angle unwrapped."""
     text = URDF.read_text()

@@ -23,6 +23,7 @@ from manipquat.exceptions import (
 )
 from manipquat.frames import Command
 from manipquat.kernels import kinematics as K
+from manipquat.kernels import pose_kinematics as PK
 from manipquat.kernels import solve as S
 from manipquat.kernels._jit import HAVE_NUMBA, entry_point
 from manipquat.robot.state import EndLinkState
@@ -152,9 +153,8 @@ def test_both_backends_bind_the_same_kernels(backend):
     m = Manipulator.wrist(backend=backend)
     assert m.backend == backend
     pairs = (
-        (m._k_end_link, K.end_link),
+        (m._k_end_link, PK.end_link),
         (m._k_joint_accelerations, S.joint_accelerations),
-        (m._k_joint_accelerations3, S.joint_accelerations3),
         (m._k_singularity, K.singularity),
     )
     for bound, source in pairs:
@@ -170,14 +170,20 @@ def test_both_backends_bind_the_same_kernels(backend):
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_settings_are_the_solve_kernels_array(backend):
-    """_M = [σ0, ρ_max, K_p, K_d, q_posture] follows every setting (the fused loops read it),
-    and a setting changed after a solve changes the next solve."""
+    """_M = [σ0, ρ_max, K_p, K_d, q_posture, capture, K_l, 2√K_l, limits...] follows every
+    setting (the fused loops read it), and a setting changed after a solve changes the next
+    solve."""
     m = Manipulator.from_example_robot_data("panda", backend=backend)
+    n = m.nq
     q, dq, e = _state(m, 2)
     before = m.joint_accelerations(q, dq, e)
     m.singularity_threshold, m.damping, m.posture_kp, m.posture_kd = 0.07, 0.02, 3.0, 4.0
-    m.posture = m.reference_q + 0.1
-    np.testing.assert_array_equal(m._M, [0.07, 0.02, 3.0, 4.0, *(m.reference_q + 0.1)])
+    m.posture, m.limit_kp = m.reference_q + 0.1, 9.0
+    assert len(m._M) == S.settings_length(n) == 7 + 6 * n
+    np.testing.assert_array_equal(
+        m._M[: 7 + n], [0.07, 0.02, 3.0, 4.0, *(m.reference_q + 0.1), 0.0, 9.0, 6.0]
+    )
+    np.testing.assert_array_equal(m._M[7 + n : 7 + 3 * n], [*m.lower, *m.upper])
     after = m.joint_accelerations(q, dq, e)
     np.testing.assert_allclose(after, m.joint_accelerations_reference(q, dq, e), atol=1e-12)
     assert np.abs(after - before).max() > 1e-3
@@ -224,6 +230,18 @@ def test_packed_state_lists_and_copies_every_field(backend):
     again = pickle.loads(pickle.dumps(plain))
     for f in FIELDS:
         np.testing.assert_array_equal(getattr(again, f), getattr(plain, f), err_msg=f)
+
+
+def test_the_class_lists_every_field_for_tab_completion():
+    """dir(EndLinkState), the class, lists every public attribute (the fields have no class
+    attributes: without help it showed only n), on both backends' states alike."""
+    from dataclasses import fields
+
+    names = {f.name for f in fields(EndLinkState)}
+    assert set(FIELDS) <= names
+    listed = set(dir(EndLinkState))
+    assert names | {"n"} <= listed
+    assert {"__init__", "__getattr__"} <= listed  # the ordinary class attributes are kept
 
 
 def test_joint_names_and_urdf_path_are_as_documented():

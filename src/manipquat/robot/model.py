@@ -28,7 +28,7 @@ from ..exceptions import (
     RobotModelError,
 )
 from .coords import Coords, check_finite, joint_vector, numeric
-from .loading import load_geometry
+from .loading import frame_index, load_geometry
 
 __all__ = ["DEFAULT_ACCEL_LIMIT", "JointModel"]
 
@@ -93,7 +93,14 @@ class JointModel:
         # the reduced model
         if self.locked_joint_names:
             lock_ids = [int(model.getJointId(n)) for n in self.locked_joint_names]
-            self.model = pin.buildReducedModel(model, lock_ids, self._full.to_pin(self._full_ref))
+            try:
+                self.model = pin.buildReducedModel(
+                    model, lock_ids, self._full.to_pin(self._full_ref)
+                )
+            except (ValueError, RuntimeError) as exc:
+                raise RobotModelError(
+                    f"{self.name}: Pinocchio cannot lock {list(self.locked_joint_names)}: {exc}"
+                ) from exc
         else:
             self.model = model
         self.data = self.model.createData()
@@ -114,7 +121,7 @@ class JointModel:
         if not self.model.existFrame(frame):
             raise FrameNotFoundError(frame, [str(f.name) for f in self.model.frames])
         self.frame = frame
-        self.frame_id = int(self.model.getFrameId(frame))
+        self.frame_id = frame_index(self.model, frame)
 
         self._lower = self._coords.lower.copy()
         self._upper = self._coords.upper.copy()

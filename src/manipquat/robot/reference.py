@@ -55,6 +55,11 @@ def end_link_reference(m: Any, q: Any, dq: Any, lam_ref: Any = None) -> EndLinkS
         drift_body=np.array(pin.getFrameClassicalAcceleration(model, d, fid, _LOCAL).angular),
         drift_inertial=np.array(pin.getFrameClassicalAcceleration(model, d, fid, _LWA).angular),
         singularity=float(np.linalg.svd(jb, compute_uv=False).min()),
+        pos=np.array(d.oMf[fid].translation),
+        v_body=np.array(pin.getFrameVelocity(model, d, fid, _LOCAL).linear),
+        v_inertial=np.array(pin.getFrameVelocity(model, d, fid, _LWA).linear),
+        jac_linear_body=np.array(pin.getFrameJacobian(model, d, fid, _LOCAL)[:3]),
+        drift_linear_body=np.array(pin.getFrameClassicalAcceleration(model, d, fid, _LOCAL).linear),
     )
 
 
@@ -65,7 +70,7 @@ def joint_accelerations_reference(
 
     b = ε − J̇ q̇ in the chosen frame; ρ² from σ_min (SVD); n = 3:
     ``np.linalg.solve(J, b)`` (ρ = 0) or Jᵀ (J Jᵀ + ρ² I)⁻¹ b; n > 3:
-    z + J⁺ (b − J z) with J⁺ = Jᵀ (J Jᵀ + ρ² I)⁻¹, z = −K_p (q − q_posture) − K_d q̇.
+    z + J⁺ (b − J z) with J⁺ = Jᵀ (J Jᵀ + ρ² I)⁻¹ and z of :func:`null_space_target`.
     """
     s = end_link_reference(m, q, dq)
     qa = m._joint_vector(q, "q")
@@ -83,5 +88,32 @@ def joint_accelerations_reference(
     pinv = jac.T @ np.linalg.inv(jac @ jac.T + rho2 * np.eye(3))
     if m.nq == 3:
         return pinv @ b, rho2 > 0.0
-    z = -m.posture_kp * (qa - m.posture) - m.posture_kd * dqa
+    z = null_space_target(m, qa, dqa)
     return z + pinv @ (b - jac @ z), rho2 > 0.0
+
+
+def null_space_target(m: Any, qa: FloatArray, dqa: FloatArray) -> FloatArray:
+    """The null-space target z of the redundant solve, from the public settings (numpy).
+
+    z = −K_p (q − q_posture) − K_d q̇ (the posture "start" not yet taken: q_posture = q),
+    and inside the outer ``limit_margin`` h of a joint's finite range [q_lo, q_hi] the
+    limit term −K_l d / max(1 − d/(q_hi − e), 0.05) − 2√K_l q̇_out with e = q_hi − h (q_hi −
+    q_lo), d = q − e, q̇_out = max(q̇, 0) (at the lower limit the mirror image).
+    """
+    pending = m.posture_mode == "start" and not m.posture_taken
+    posture = qa if pending else m.posture
+    z = -m.posture_kp * (qa - posture) - m.posture_kd * dqa
+    lo, hi, h, kl = m.lower, m.upper, m.limit_margin, m.limit_kp
+    damp = 2.0 * np.sqrt(kl)
+    for j in range(m.nq):
+        width = hi[j] - lo[j]
+        if not (np.isfinite(width) and h > 0.0):
+            continue
+        top, bottom = hi[j] - h * width, lo[j] + h * width
+        if qa[j] > top:
+            d = qa[j] - top
+            z[j] -= kl * d / max(1.0 - d / (hi[j] - top), 0.05) + damp * max(dqa[j], 0.0)
+        elif qa[j] < bottom:
+            d = qa[j] - bottom
+            z[j] -= kl * d / max(1.0 - d / (lo[j] - bottom), 0.05) + damp * min(dqa[j], 0.0)
+    return z
