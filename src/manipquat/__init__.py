@@ -41,6 +41,8 @@ __all__ = [
     "Manipulator",
     "OrientationController",
     "PlaneEulerTurn",
+    "PoseController",
+    "PoseState",
     "ProgramState",
     "RigidBody",
     "SimResult",
@@ -55,6 +57,8 @@ __all__ = [
 #: name -> (module, attribute or None for the module itself): resolved on first access
 _LAZY: dict[str, tuple[str, str | None]] = {
     "Manipulator": ("manipquat.robot.manipulator", "Manipulator"),
+    "PoseController": ("manipquat.control.pose", "PoseController"),
+    "PoseState": ("manipquat.programs.pose", "PoseState"),
     "EndLinkState": ("manipquat.robot.manipulator", "EndLinkState"),
     "ActuatorModel": ("manipquat.sim.sensors", "ActuatorModel"),
     "Disturbance": ("manipquat.sim.sensors", "Disturbance"),

@@ -1,6 +1,7 @@
 """Program (desired) motions: :class:`ProgramState` and the motions that produce it.
 
-A program is any object with ``at(t) -> ProgramState``; the ones here cover the usual cases.
+A program is any object with ``at(t) -> ProgramState`` (orientation) or ``at(t) -> PoseState``
+(full pose, :mod:`.pose`); the ones here cover the usual cases.
 """
 
 from .motions import (
@@ -14,12 +15,19 @@ from .motions import (
     Sinusoid,
     precessing_spin,
 )
+from .pose import PoseHold, PoseLine, PoseProgram, PoseSamples, PoseState, PoseWaypoints
 
 __all__ = [
     "AngleProfile",
     "ConstantOrientation",
     "Linear",
     "PlaneEulerTurn",
+    "PoseHold",
+    "PoseLine",
+    "PoseProgram",
+    "PoseSamples",
+    "PoseState",
+    "PoseWaypoints",
     "ProgramMotion",
     "ProgramState",
     "RotationChain",

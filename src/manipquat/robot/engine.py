@@ -7,11 +7,14 @@ construction, by binding the kernel functions; no call tests it again. The packe
 kernels share are the only copy of their data (layouts in :mod:`manipquat.kernels.layout`):
 
 * ``_W`` = [λ sign reference (4), R_f (9), support mask (n)], updated in place by the kernel;
-* ``_M`` = [σ0, ρ_max, K_p, K_d, q_posture (n)], written by the Manipulator's settings;
+* ``_M`` = the solve's settings [σ0, ρ_max, K_p, K_d, q_posture (n), ...] (the layout of
+  :mod:`manipquat.kernels.solve`), written by the Manipulator's settings (:mod:`.posture`);
 * the kinematics ``buf`` of each :class:`EndLinkState` (length ``_buf_len``).
 
 The fused loops of :mod:`manipquat.sim.fast` use the same pieces: :meth:`_pinocchio_pass`,
 ``_W``, ``_M``, ``_buf_len`` and the bound kernels ``_k_end_link``, ``_k_joint_accelerations``.
+A thread other than the one that built the manipulator works on its own copy of the per-step
+state (:mod:`.threads`).
 """
 
 from __future__ import annotations
@@ -34,10 +37,13 @@ from ..exceptions import (
 )
 from ..frames import Command, Frame, frame_of
 from ..kernels import kinematics as _kin
+from ..kernels import pose_kinematics as _pk
 from ..kernels import solve as _solve
 from ..kernels._jit import HAVE_NUMBA, backend_name, entry_point, guarded, select
 from ..kernels.layout import BAD_INPUT, DAMPED, NONFINITE_JOINTS, OK, SINGULAR_SOLVE
 from ..kernels.status import status_error
+from . import posture as _posture
+from . import threads as _threads
 from .coords import check_finite, joint_vector
 from .model import JointModel
 from .state import EndLinkState
@@ -47,6 +53,8 @@ __all__ = ["ManipulatorEngine"]
 _F64 = np.dtype(np.float64)
 _new = object.__new__
 _C1 = (8,)  # the strides of a contiguous float64 vector
+_ident = _threads.ident
+_ND = np.ndarray  # (a global name: cheaper in the checks of the hot path)
 
 
 class ManipulatorEngine(JointModel):
@@ -66,48 +74,70 @@ class ManipulatorEngine(JointModel):
         self.backend = backend_name(backend)
         super().__init__(model, frame, **kwargs)
         n = self._n
-        #: [σ0, ρ_max, K_p, K_d, q_posture (n)]: the solve's settings (the Manipulator's)
-        self._M = np.zeros(4 + n)
-        #: whether the last solve used damped least squares (ρ > 0): then J q̈ ≠ ε − J̇ q̇
-        self.last_damped = False
+        #: the thread that built it, and the other threads' copies of the per-step state
+        self._owner = _ident()
+        self._threads: _threads.Threads | None = _threads.Threads()
+        #: the solve's settings (kernels.solve: σ0, ρ_max, K_p, K_d, posture, limits, ...)
+        self._M = _posture.settings(self)
+        self._damped = False
         # W = [sign reference of λ (4): the previous λ, or (1, 0, 0, 0) for the canonical
-        # w >= 0; R_f of the frame in its parent joint (9, row-major); support mask (n)]
+        # w >= 0; R_f of the frame in its parent joint (9, row-major); support mask (n);
+        # p_f, the frame's origin in its parent joint (3)]
         fr = self.model.frames[self.frame_id]
         support = np.zeros(n)
         for jid in list(self.model.supports[int(fr.parentJoint)])[1:]:
             support[self.model.joints[jid].idx_v] = 1.0
-        self._W = np.concatenate(([1.0, 0.0, 0.0, 0.0], fr.placement.rotation.ravel(), support))
+        self._W = np.concatenate(
+            ([1.0, 0.0, 0.0, 0.0], fr.placement.rotation.ravel(), support, fr.placement.translation)
+        )
         self._buf_len = _kin.JAC_START + 3 * n  # λ, ω_X, J̇_X q̇, R, J_X (kernels.layout)
+        self._pose_len = _pk.pose_len(n)  # r, v_X, classical drift, J_X,lin (pose_kinematics)
         self._key_q: bytes | None = None
         self._key_dq: bytes | None = None
         self._state: EndLinkState | None = None
         self._last_state: EndLinkState | None = None
         self._warn_armed = True
+        self._new_episode(None)
         self._select_kernels()
 
     def _select_kernels(self) -> None:
         """Bind the kernels of :attr:`backend` (compiled or interpreted), once."""
         b = self.backend
-        self._k_end_link: Any = guarded(select(_kin.end_link, b), NONFINITE_JOINTS)
+        self._k_end_link: Any = guarded(select(_pk.end_link, b), NONFINITE_JOINTS)
+        self._k_pose_joint_accelerations: Any = guarded(
+            select(_pk.pose_joint_accelerations, b), SINGULAR_SOLVE
+        )
+        self._k_pose_singularity: Any = select(_pk.pose_singularity, b)
         self._k_joint_accelerations: Any = guarded(
             select(_solve.joint_accelerations, b), SINGULAR_SOLVE
-        )
-        self._k_joint_accelerations3: Any = guarded(
-            select(_solve.joint_accelerations3, b), SINGULAR_SOLVE
         )
         # σ_min of a packed state, for contiguous float64 buffers (all of an EndLinkState's)
         self._k_singularity: Any = entry_point(select(_kin.singularity, b), np.empty(self._buf_len))
         # the Data views and the entry points (compiled functions for fixed argument
         # types, see kernels._jit.entry_point) are built on first use
-        self._views: tuple[Any, FloatArray, FloatArray, FloatArray] | None = None
+        self._views: tuple[Any, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
         self._ep_end_link: Any = None
         self._ep_joint_accelerations: Any = None
+        self._ep_pose_joint_accelerations: Any = None  # robot.pose, built on first use
 
     @property
     def last_singularity(self) -> float:
-        """σ_min(J) of the last :meth:`joint_accelerations` call (nan before any)."""
-        st = self._last_state
+        """σ_min(J) of the calling thread's last :meth:`joint_accelerations` call (nan before)."""
+        st = _threads.here(self)._last_state
         return math.nan if st is None else st.singularity
+
+    @property
+    def last_damped(self) -> bool:
+        """Whether the calling thread's last solve was damped (ρ > 0): then J q̈ ≠ ε − J̇ q̇."""
+        return bool(_threads.here(self)._damped)
+
+    @last_damped.setter
+    def last_damped(self, value: bool) -> None:
+        _threads.here(self)._damped = bool(value)
+
+    def _new_episode(self, q: Any) -> None:
+        """Start an episode on this object (see ``Manipulator.capture_posture``)."""
+        _posture.new_episode(self, q)
 
     # ------------------------------------------------------------------ kinematics
 
@@ -122,6 +152,8 @@ class ManipulatorEngine(JointModel):
         Args:
             lam_ref: a non-zero quaternion (w, x, y, z), or None.
         """
+        if _ident() != self._owner:
+            return _threads.here(self).reset_sign(lam_ref)
         self._lam_ref = None if lam_ref is None else v.quat_exact(lam_ref, "lam_ref")
         self._key_q = self._key_dq = None
         self._state = None
@@ -152,9 +184,11 @@ class ManipulatorEngine(JointModel):
         Raises:
             InvalidJointStateError: wrong length or non-finite values.
         """
+        if _ident() != self._owner:  # another thread: its own copy of the per-step state
+            return _threads.here(self).end_link(q, dq)
         if (
-            type(q) is np.ndarray
-            and type(dq) is np.ndarray
+            type(q) is _ND
+            and type(dq) is _ND
             and q.dtype is _F64
             and dq.dtype is _F64
             and q.shape == self._shape
@@ -177,17 +211,17 @@ class ManipulatorEngine(JointModel):
             if views is None or views[0] is not d:
                 views = self._data_views()
             buf = np.empty(self._buf_len)
-            if q.strides == _C1 and dq.strides == _C1:  # the entry point's types
-                code = self._ep_end_link(views[1], views[2], views[3], q, dq, self._W, buf)
-            else:
-                code = self._k_end_link(views[1], views[2], views[3], q, dq, self._W, buf)
+            pose = np.empty(self._pose_len)
+            code = self._ep_end_link(  # q, q̇ of any strides (_data_views)
+                views[1], views[4], views[2], views[3], q, dq, self._W, buf, pose
+            )
             if code != OK:
                 _not_finite(q, dq)
             # EndLinkState._packed, inlined (hot path: no checks, no copies)
             state = _new(EndLinkState)
             sd = state.__dict__
-            sd["lam"], sd["omega_body"], sd["_buf"], sd["_sigma"] = (
-                buf[:4], buf[4:7], buf, self._k_singularity
+            sd["lam"], sd["omega_body"], sd["_buf"], sd["_sigma"], sd["_pose"] = (
+                buf[:4], buf[4:7], buf, self._k_singularity, pose
             )  # fmt: skip
             self._key_q, self._key_dq, self._state = kq, kdq, state
             return state
@@ -202,26 +236,38 @@ class ManipulatorEngine(JointModel):
             dq = joint_vector(dq, "dq", self.joint_names)
         return self.end_link(q, dq), q, dq
 
-    def _data_views(self) -> tuple[Any, FloatArray, FloatArray, FloatArray]:
-        """(data, R_i, J, J̇): numpy views of ``self.data`` that Pinocchio updates in place.
+    def _data_views(self) -> tuple[Any, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(data, R_i, J, J̇, t_i): numpy views of ``self.data`` that Pinocchio updates in place.
 
-        R_i is the rotation of the frame's parent joint (``data.oMi``), J and J̇ the WORLD
-        joint Jacobians (``data.J``, ``data.dJ``). The views do not own their memory: they
-        are kept with the Data they view, and rebuilt when :attr:`data` is replaced.
+        R_i and t_i are the rotation and translation of the frame's parent joint
+        (``data.oMi``), J and J̇ the WORLD joint Jacobians (``data.J``, ``data.dJ``). The
+        views do not own their memory: they are kept with the Data they view, and rebuilt
+        when :attr:`data` is replaced.
         """
         d = self.data
         jid = int(self.model.frames[self.frame_id].parentJoint)
-        views = (d, d.oMi[jid].rotation, d.J, d.dJ)
-        again = (d.oMi[jid].rotation, d.J, d.dJ)  # a view has the same memory both times
-        for a, b, shape in zip(views[1:], again, ((3, 3), (6, self._n), (6, self._n)), strict=True):
+        views = (d, d.oMi[jid].rotation, d.J, d.dJ, d.oMi[jid].translation)
+        # a view has the same memory both times
+        again = (d.oMi[jid].rotation, d.J, d.dJ, d.oMi[jid].translation)
+        shapes = ((3, 3), (6, self._n), (6, self._n), (3,))
+        for a, b, shape in zip(views[1:], again, shapes, strict=True):
             if a.shape != shape or a.ctypes.data != b.ctypes.data:
                 raise RobotModelError(
                     "this Pinocchio build returns copies of Data members (oMi, J, dJ); "
                     "manipquat reads them through numpy views"
                 )
-        z = np.zeros(self._n)
+        z = np.zeros(2 * self._n)[::2]  # q, q̇: 1-d float64 of any strides
         self._ep_end_link = entry_point(
-            self._k_end_link, *views[1:], z, z, self._W, np.empty(self._buf_len)
+            self._k_end_link,
+            views[1],
+            views[4],
+            views[2],
+            views[3],
+            z,
+            z,
+            self._W,
+            np.empty(self._buf_len),
+            np.empty(self._pose_len),
         )
         self._views = views
         return views
@@ -231,7 +277,13 @@ class ManipulatorEngine(JointModel):
 
         ``qa``/``dqa`` must be finite float64 vectors of length n. Does not touch the
         cached state; the kernels take :attr:`_W` for the rest.
+
+        Raises:
+            ConfigError: called from a thread other than the one that built the manipulator
+                (the fused loops read ``_W`` and ``_M`` of the manipulator itself).
         """
+        if _ident() != self._owner:
+            _threads.refuse_fused(self)
         coords = self._coords
         d = self.data
         pin.computeJointJacobiansTimeVariation(
@@ -247,11 +299,15 @@ class ManipulatorEngine(JointModel):
     _UNPICKLED = (
         "_k_end_link",
         "_k_joint_accelerations",
-        "_k_joint_accelerations3",
         "_k_singularity",
+        "_k_pose_joint_accelerations",
+        "_k_pose_singularity",
         "_views",
         "_ep_end_link",
         "_ep_joint_accelerations",
+        "_ep_pose_joint_accelerations",
+        "_threads",
+        "_owner",
     )
 
     def __getstate__(self) -> dict[str, Any]:
@@ -261,6 +317,8 @@ class ManipulatorEngine(JointModel):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self._owner = _ident()  # the copy belongs to the thread that made it
+        self._threads = _threads.Threads()
         if self.backend == "numba" and not HAVE_NUMBA:
             self.backend = "python"
         self._select_kernels()
@@ -284,7 +342,10 @@ class ManipulatorEngine(JointModel):
         ``last_damped`` (ρ > 0: J q̈ ≠ b), and issues :class:`SingularityWarning` once
         when σ_min drops below ``singularity_threshold`` (re-armed when it rises above
         again). :meth:`joint_accelerations_reference` is the same map written with numpy
-        (tests keep both equal).
+        (tests keep both equal). A joint at or beyond a position limit that q̇ or the
+        returned q̈ pushes further is reported by one :class:`JointLimitWarning` per joint
+        and episode (``capture_posture`` starts one); the first call of an episode takes
+        the posture ``"start"`` from q.
 
         Args:
             q: controlled joint positions, shape (n,) [rad or m].
@@ -301,6 +362,8 @@ class ManipulatorEngine(JointModel):
             FrameMismatchError: ``frame`` is not the frame the command ε carries.
             SingularConfigurationError: no solution (J singular with damping off).
         """
+        if _ident() != self._owner:  # another thread: its own copy of the per-step state
+            return _threads.here(self).joint_accelerations(q, dq, eps, frame)
         shape = self._shape
         if (
             type(q) is np.ndarray
@@ -334,23 +397,28 @@ class ManipulatorEngine(JointModel):
         if ep is None:
             ep = self._joint_accelerations_entry()
         buf = s.__dict__["_buf"]
-        if self._n == 3:
-            code = ep(buf, ea, body, self._M, out)
-        elif qa.strides == _C1 and dqa.strides == _C1:
+        if qa.strides == _C1 and dqa.strides == _C1:
             code = ep(buf, ea, body, qa, dqa, self._M, out)
         else:
             code = self._k_joint_accelerations(buf, ea, body, qa, dqa, self._M, out)
         self._last_state = s
         if code == OK:
-            self.last_damped = False
+            self._damped = False
             self._warn_armed = True
             return out
+        if code <= _solve.PUSHES_LIMIT:  # a joint pushes a position limit: report it once
+            _posture.warn_limits(self, qa, dqa, out)
+            code += 2  # OK or DAMPED
+            if code == OK:
+                self._damped = False
+                self._warn_armed = True
+                return out
         if code == DAMPED:  # σ_min < σ0: damped least squares (ρ > 0 unless ρ_max = 0)
-            self.last_damped = bool(self._M[1] > 0.0)
+            self._damped = bool(self._M[1] > 0.0)
             if self._warn_armed:
                 self._warn_singular(s.singularity)
             return out
-        self.last_damped = False
+        self._damped = False
         if code == BAD_INPUT:
             v.vec3_exact(ea, "eps")  # raises: ε has a non-finite entry
         raise status_error(code, "joint_accelerations", threshold=float(self._M[0]))
@@ -359,10 +427,7 @@ class ManipulatorEngine(JointModel):
         """The solve kernel for contiguous float64 arrays (built on first use)."""
         n = self._n
         buf, e, z = np.empty(self._buf_len), np.zeros(3), np.zeros(n)
-        if n == 3:
-            ep = entry_point(self._k_joint_accelerations3, buf, e, True, self._M, z)
-        else:
-            ep = entry_point(self._k_joint_accelerations, buf, e, True, z, z, self._M, z)
+        ep = entry_point(self._k_joint_accelerations, buf, e, True, z, z, self._M, z)
         self._ep_joint_accelerations = ep
         return ep
 

@@ -14,6 +14,7 @@ the constructors, the solver settings and the numpy references.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -23,7 +24,11 @@ from .._validate import FloatArray
 from ..exceptions import InvalidGainError, InvalidValueError, ManipQuatError
 from ..frames import Frame
 from . import loading
+from . import pose as _pose
+from . import posture as _posture
 from . import reference as _ref
+from . import threads as _threads
+from .dynamics import RigidBodyDynamics
 from .engine import ManipulatorEngine, is_body_frame
 from .loading import EXAMPLE_ROBOTS
 from .model import DEFAULT_ACCEL_LIMIT
@@ -75,10 +80,12 @@ class Manipulator(ManipulatorEngine):
       ``pin.computeJointJacobiansTimeVariation(model, data, q, dq)``: joint placements
       ``oMi``, the WORLD joint Jacobian ``J`` and its time variation ``dJ``, read through
       numpy views of ``data`` (so ``data``'s members must not be reassigned). The kernel
-      :func:`~manipquat.kernels.kinematics.end_link` then forms R = ``oMi[parent].rotation``
+      :func:`~manipquat.kernels.pose_kinematics.end_link` then forms R = ``oMi[parent].rotation``
       R_f (R_f: the frame in its parent joint), J_ξ = the angular rows of ``J`` on the
       joints that move the frame, J_X = Rᵀ J_ξ, ω_X = J_X q̇, J̇_X q̇ = Rᵀ (angular rows of
-      ``dJ``) q̇ and λ from R; ``data.oMf`` is not updated.
+      ``dJ``) q̇ and λ from R, and the pose part: r = ``oMi[parent].translation`` + R_i p_f,
+      the LOCAL linear rows J_X,lin, v_X and the classical linear drift
+      (:mod:`manipquat.kernels.pose_kinematics`); ``data.oMf`` is not updated.
     * :meth:`end_link_reference` / :meth:`joint_accelerations_reference` (tests): see
       :mod:`manipquat.robot.reference`.
 
@@ -96,7 +103,23 @@ class Manipulator(ManipulatorEngine):
       null-space posture term,
       q̈ = z + J⁺ (b − J z), z = −K_p (q − q_posture) − K_d q̇, J⁺ = Jᵀ (J Jᵀ + ρ² I)⁻¹,
       i.e. q̈ = J⁺ b + (I − J⁺ J) z. Without damping J q̈ = b exactly, so the
-      posture term does not disturb the orientation task.
+      posture term does not disturb the orientation task. The default posture is
+      ``"start"``: the configuration the arm starts in, taken from q at the first
+      :meth:`joint_accelerations` call (``simulate``: from ``q0``); :meth:`capture_posture`
+      takes it again. Inside the margin ``limit_margin`` of a position limit z also
+      pushes the joint back (K_l = ``limit_kp``, critically damped; :mod:`.posture`).
+
+    Position limits: the solve returns q̈ as computed (a plant enforces limits, as
+    ``simulate`` does); a joint at or beyond a limit that q̇ or q̈ pushes further is
+    reported by one :class:`~manipquat.exceptions.JointLimitWarning` per joint and episode.
+
+    Threads: one Manipulator may serve several threads. The thread that builds it uses its
+    own per-step state (Pinocchio ``data``, the cached state, the sign of λ, the start
+    posture, ``last_damped``); every other thread gets its own copy on its first call
+    (:mod:`.threads`), so each thread's results are those it would get alone. Settings
+    changed later reach every thread. The fused loops (``FastLoop``,
+    ``simulate(engine="fast")``) run only on the building thread: elsewhere use a
+    ``copy.deepcopy`` of the manipulator.
 
     The inertial-frame solve uses J_ξ = R J_X, J̇_ξ q̇ = R J̇_X q̇, so it is the
     body solve with b_X = Rᵀ ε_ξ − J̇_X q̇ (identical solutions, same σ).
@@ -124,10 +147,15 @@ class Manipulator(ManipulatorEngine):
         damping: ρ_max >= 0 of the damped least-squares solve [dimensionless].
         singularity_threshold: σ0 >= 0: damping onset and the level below which
             ``SingularityWarning`` is issued.
-        posture: null-space posture target q_posture (controlled joints),
-            default the controlled part of ``reference_q``. Used only if n > 3.
+        posture: null-space posture target q_posture (used only if n > 3):
+            ``"start"`` (default: the configuration at the first solve of an episode,
+            see :meth:`capture_posture`), ``"reference"`` (the controlled part of
+            ``reference_q``) or n joint values [rad or m].
         posture_kp: K_p >= 0 [1/s²] of the posture term.
         posture_kd: K_d >= 0 [1/s] of the posture term.
+        limit_margin: h in [0, 0.5): the limit term acts in the outer h of each joint's
+            range (0: off). Used only if n > 3.
+        limit_kp: K_l >= 0 [1/s²] of the limit term (damping 2√K_l).
         urdf_path: the URDF the model came from (needed for geometry).
         package_dirs: directories to resolve ``package://`` mesh URIs.
         name: a display name.
@@ -140,7 +168,8 @@ class Manipulator(ManipulatorEngine):
         full_model: the Pinocchio ``Model`` given (all joints, also the locked ones).
         model: the model the kinematics run on: ``full_model`` itself when no joint is
             locked, else the reduced model of ``pin.buildReducedModel``.
-        data: ``model.createData()``, written by each :meth:`end_link` pass.
+        data: ``model.createData()``, written by each :meth:`end_link` pass of the thread
+            that built the manipulator (another thread writes its own, see Threads).
         joint_names: the controlled joints, in the joint order of :attr:`model`, which is
             the order of q, q̇ and q̈; the locked joints are in ``locked_joint_names`` and
             every joint of the full model in :attr:`full_joint_names`. For the packaged
@@ -186,6 +215,8 @@ class Manipulator(ManipulatorEngine):
         posture: Any = None,
         posture_kp: float = 25.0,
         posture_kd: float = 10.0,
+        limit_margin: float = _posture.DEFAULT_LIMIT_MARGIN,
+        limit_kp: float = _posture.DEFAULT_LIMIT_KP,
         urdf_path: str | Path | None = None,
         package_dirs: Sequence[str | Path] | str | Path | None = None,
         name: str | None = None,
@@ -208,7 +239,9 @@ class Manipulator(ManipulatorEngine):
         self.singularity_threshold = singularity_threshold
         self.posture_kp = posture_kp
         self.posture_kd = posture_kd
-        self.posture = self.reference_q if posture is None else posture
+        self.limit_margin = limit_margin
+        self.limit_kp = limit_kp
+        self.posture = "start" if posture is None else posture
         logger.debug(
             "Manipulator %s: frame %s, controlled %s, locked %s, backend %s",
             self.name,
@@ -279,10 +312,15 @@ class Manipulator(ManipulatorEngine):
         accel_limit: Any = None,
         **kwargs: Any,
     ) -> Manipulator:
-        """A robot of the installed example-robot-data (files only, no network).
+        """Any arm of the installed example-robot-data, by name (files only, no network).
 
-        Known names: see :data:`EXAMPLE_ROBOTS` (``ur3``, ``ur5``, ``ur10``,
-        ``panda``). The files are found under
+        Names: :meth:`example_robot_names` (``ur3``, ``ur5``, ``ur10``, ``panda``, ``z1``,
+        ``kinova``, ``xarm7``, ``so100``, ``talos_left_arm``, ... one per URDF file; an
+        unknown name raises UnknownRobotError, which lists them). The robots of
+        :data:`EXAMPLE_ROBOTS` come with their tool frame, home posture and limits; any
+        other file ends at the last link of its serial chain
+        (:func:`~manipquat.robot.loading.default_end`), with the joints that do not move
+        that frame locked. The files are found under
         ``importlib.metadata.distribution("example-robot-data")
         .locate_file("cmeel.prefix/share")``, which is also the package
         directory for meshes. Example, UR5 wrist only::
@@ -292,44 +330,117 @@ class Manipulator(ManipulatorEngine):
 
         Args:
             name: robot name (case-insensitive).
-            frame: end-link frame; default ``tool0`` (UR) or ``panda_hand``.
-            locked_joints: joints to lock; default: the robot's (Panda fingers).
+            frame: end-link frame; default: the robot's (``tool0`` for UR, ``panda_hand``,
+                ...), else the end of its serial chain.
+            locked_joints: joints to lock; default: the robot's (Panda fingers), else the
+                joints that do not move the frame.
             controlled_joints: joints to keep (all others locked).
             reference_q: full-model configuration or ``{joint: value}``; default
-                the robot's home posture (see :data:`EXAMPLE_ROBOTS`).
+                the robot's home posture (see :data:`EXAMPLE_ROBOTS`), else 0 clipped into
+                the limits.
             accel_limit: default: the robot's (see :data:`EXAMPLE_ROBOTS`).
             **kwargs: other keyword arguments of :class:`Manipulator`.
 
         Raises:
             UnknownRobotError: ``name`` is not known (the message lists the names).
-            RobotModelError: example-robot-data is not installed.
+            FrameNotFoundError: ``frame`` is not in the model (the message lists the frames).
+            RobotModelError: example-robot-data is not installed, or the file has no single
+                serial chain to end at (pass ``frame``).
         """
-        key, spec, model, path, share = loading.example_robot(name)
-        if locked_joints is None and controlled_joints is None:
-            locked_joints = spec.locked
-        kwargs.setdefault("name", key)
-        return cls(
-            model,
-            spec.frame if frame is None else frame,
-            locked_joints=locked_joints,
-            controlled_joints=controlled_joints,
-            reference_q=dict(spec.reference) if reference_q is None else reference_q,
-            accel_limit=spec.accel if accel_limit is None else accel_limit,
-            urdf_path=path,
-            package_dirs=[share],
-            **kwargs,
+        model, end, args = loading.example_robot_args(
+            name, frame, locked_joints, controlled_joints, reference_q, accel_limit
         )
+        args["name"] = kwargs.pop("name", args["name"])
+        return cls(model, end, **args, **kwargs)
+
+    @staticmethod
+    def example_robot_names() -> list[str]:
+        """The robot names :meth:`from_example_robot_data` accepts (installed files), sorted."""
+        return loading.example_robot_names()
 
     # ------------------------------------------------------------------ solver settings
 
     @property
     def posture(self) -> FloatArray:
-        """Null-space posture target q_posture [rad or m] (redundant arms only)."""
-        return self._M[4:].copy()
+        """Null-space posture target q_posture [rad or m] (redundant arms only).
+
+        Set it to ``"start"`` (the default: the configuration at the first solve of each
+        episode, :meth:`capture_posture`), ``"reference"`` (:attr:`reference_q`) or n joint
+        values. Read, it is the posture in force on the calling thread (with ``"start"``
+        before the first solve: :attr:`reference_q`); :attr:`posture_mode` says which.
+        """
+        return _threads.here(self)._M[4 : 4 + self._n].copy()
 
     @posture.setter
     def posture(self, value: Any) -> None:
-        self._M[4:] = self._joint_vector(value, "posture")
+        off = _posture.Offsets(self._n)
+        if isinstance(value, str) and value == "start":
+            self._posture_mode = "start"
+            _threads.write_setting(self, off.capture, 1.0)  # each thread: at its next solve
+            return
+        if isinstance(value, str) and value == "reference":
+            target = self.reference_q
+        elif isinstance(value, str):
+            raise InvalidValueError(
+                f"posture: expected 'start', 'reference' or {self._n} joint values, got {value!r}"
+            )
+        else:
+            target = self._joint_vector(value, "posture")
+        self._posture_mode = "fixed"
+        _threads.write_setting(self, off.posture, target)
+        _threads.write_setting(self, off.capture, 0.0)
+
+    @property
+    def posture_mode(self) -> str:
+        """``"start"`` (the posture is taken at the start of each episode) or ``"fixed"``."""
+        return str(self._posture_mode)
+
+    @property
+    def posture_taken(self) -> bool:
+        """False while the posture ``"start"`` waits for the first solve of the episode."""
+        return bool(_threads.here(self)._M[4 + self._n] == 0.0)
+
+    def capture_posture(self, q: Any = None) -> None:
+        """Start a new episode on the calling thread.
+
+        The joint-limit reports are re-armed (each joint is reported again, once), and with
+        the posture ``"start"`` the posture becomes ``q`` now, or, with ``q=None``, the q of
+        the next :meth:`joint_accelerations` call. ``simulate`` calls it with ``q0``. A fixed
+        posture is kept.
+
+        Args:
+            q: controlled joint positions (n,) [rad or m], or None.
+
+        Raises:
+            InvalidJointStateError: bad ``q``.
+        """
+        _threads.here(self)._new_episode(q)
+
+    @property
+    def limit_margin(self) -> float:
+        """h: the limit term acts in the outer fraction h of each joint's range (0: off)."""
+        return float(self._limit_margin)
+
+    @limit_margin.setter
+    def limit_margin(self, value: float) -> None:
+        h = _posture.check_margin(value)
+        off = _posture.Offsets(self._n)
+        lo, hi = _posture.limit_edges(self._lower, self._upper, h)
+        self._limit_margin = h
+        _threads.write_setting(self, off.edge_lo, lo)
+        _threads.write_setting(self, off.edge_hi, hi)
+
+    @property
+    def limit_kp(self) -> float:
+        """K_l [1/s²]: stiffness of the limit term (its damping is 2√K_l [1/s])."""
+        return float(self._M[4 + self._n + 1])
+
+    @limit_kp.setter
+    def limit_kp(self, value: float) -> None:
+        k = _nonneg(value, "limit_kp", InvalidGainError)
+        off = _posture.Offsets(self._n)
+        _threads.write_setting(self, off.kl, k)
+        _threads.write_setting(self, off.dl, 2.0 * math.sqrt(k))
 
     @property
     def posture_kp(self) -> float:
@@ -338,7 +449,7 @@ class Manipulator(ManipulatorEngine):
 
     @posture_kp.setter
     def posture_kp(self, value: float) -> None:
-        self._M[2] = _nonneg(value, "posture_kp", InvalidGainError)
+        _threads.write_setting(self, 2, _nonneg(value, "posture_kp", InvalidGainError))
 
     @property
     def posture_kd(self) -> float:
@@ -347,7 +458,7 @@ class Manipulator(ManipulatorEngine):
 
     @posture_kd.setter
     def posture_kd(self, value: float) -> None:
-        self._M[3] = _nonneg(value, "posture_kd", InvalidGainError)
+        _threads.write_setting(self, 3, _nonneg(value, "posture_kd", InvalidGainError))
 
     @property
     def damping(self) -> float:
@@ -356,7 +467,7 @@ class Manipulator(ManipulatorEngine):
 
     @damping.setter
     def damping(self, value: float) -> None:
-        self._M[1] = _nonneg(value, "damping", InvalidValueError)
+        _threads.write_setting(self, 1, _nonneg(value, "damping", InvalidValueError))
 
     @property
     def singularity_threshold(self) -> float:
@@ -365,7 +476,74 @@ class Manipulator(ManipulatorEngine):
 
     @singularity_threshold.setter
     def singularity_threshold(self, value: float) -> None:
-        self._M[0] = _nonneg(value, "singularity_threshold", InvalidValueError)
+        _threads.write_setting(self, 0, _nonneg(value, "singularity_threshold", InvalidValueError))
+
+    def __repr__(self) -> str:
+        text = super().__repr__()
+        if self._n <= 3:
+            return text
+        if self._posture_mode == "start":
+            return f"{text[:-1]}, posture='start')"
+        return f"{text[:-1]}, posture={[round(x, 6) for x in self.posture.tolist()]})"
+
+    # ------------------------------------------------------------------ torques
+
+    @property
+    def dynamics(self) -> RigidBodyDynamics:
+        """The rigid-body dynamics of :attr:`model` (:mod:`.dynamics`), built on first use.
+
+        Each thread has its own (its own Pinocchio ``Data`` and ``last_limited``, see
+        :mod:`.threads`); the model is shared.
+        """
+        m = _threads.here(self)
+        dyn = m.__dict__.get("_dynamics")
+        if dyn is None:
+            dyn = m.__dict__["_dynamics"] = RigidBodyDynamics(m)
+        return dyn
+
+    @property
+    def effort_limit(self) -> FloatArray:
+        """Effort limits τ_max of the controlled joints, from the URDF [N m or N] (inf: none)."""
+        return self.dynamics.effort_limit.copy()
+
+    @property
+    def last_torque_limited(self) -> bool:
+        """Whether the last :meth:`torques` call scaled τ down to the effort limits."""
+        return self.dynamics.last_limited
+
+    def torques(
+        self, q: Any, dq: Any, ddq: Any, *, gravity: bool = True, limit: bool = True
+    ) -> FloatArray:
+        """Computed torque τ = M(q) q̈ + h(q, q̇) realizing the joint accelerations q̈.
+
+        One ``pin.rnea`` call on a ``Data`` of its own (the kinematics' cache is untouched;
+        each thread has its own).
+        With ``limit=True`` a τ beyond :attr:`effort_limit` is scaled down as a whole, its
+        direction kept (as an acceleration beyond ``accel_limit`` is), and
+        :attr:`last_torque_limited` says so. The torque loop of a torque-controlled arm::
+
+            s = m.end_link(q, dq)
+            eps = ctrl.update(t, s.lam, s.omega_body, dt)
+            tau = m.torques(q, dq, m.joint_accelerations(q, dq, eps))
+
+        Args:
+            q: joint positions (n,) [rad or m].
+            dq: joint velocities (n,) [rad/s or m/s].
+            ddq: joint accelerations (n,) [rad/s² or m/s²], e.g. from joint_accelerations.
+            gravity: include the gravity torque g(q) (False: the drives compensate gravity).
+            limit: scale to the effort limits (False: the raw computed torque).
+
+        Returns:
+            τ (n,) [N m or N].
+        """
+        if _threads.ident() != self._owner:  # another thread: its own dynamics (threads.py)
+            return _threads.here(self).torques(q, dq, ddq, gravity=gravity, limit=limit)
+        dyn = self.__dict__.get("_dynamics") or self.dynamics
+        return dyn.torques(q, dq, ddq, gravity=gravity, limit=limit)
+
+    def gravity_torques(self, q: Any) -> FloatArray:
+        """g(q): the joint torques that hold the arm at rest at q [N m or N]."""
+        return self.dynamics.gravity_torques(q)
 
     # ------------------------------------------------------------------ references
 
@@ -395,6 +573,53 @@ class Manipulator(ManipulatorEngine):
         ddq, self.last_damped = _ref.joint_accelerations_reference(
             self, q, dq, eps, "body" if body else "inertial"
         )
+        return ddq
+
+    # ------------------------------------------------------------------ full pose
+
+    def pose_joint_accelerations(self, q: Any, dq: Any, cmd: Any) -> FloatArray:
+        """Joint accelerations q̈ realizing the commanded screw rate of the end link.
+
+        ``cmd`` = [ε_X (3), a_X (3)] is what ``PoseController.update`` returns: the angular
+        acceleration on tool axes and a_X = d/dt v_X, the derivative of the tool-axis
+        components of the origin velocity (Pinocchio's LOCAL *spatial* acceleration). The
+        inertial acceleration of the origin on tool axes is a_X + ω_X × v_X (LOCAL
+        *classical*), so the solve is, with J the 6 x n LOCAL Jacobian in rows (angular,
+        linear) and the classical drift of :attr:`EndLinkState.drift_linear_body`:
+
+            J q̈ = [ε_X − J̇_X q̇ ; a_X + ω_X × v_X − drift_linear_body]
+
+        (BIQUATERNION.md §4.1; dropping ω_X × v_X loses the exact error dynamics).
+        n = 6 away from singularity: J q̈ = b exactly. n > 6 (Panda): the minimum-norm
+        solution plus the null-space posture term of :attr:`posture`, :attr:`posture_kp`,
+        :attr:`posture_kd`. σ_min(J) < ``singularity_threshold``: damped least squares as
+        in :meth:`joint_accelerations` (``last_damped``, one SingularityWarning). Reuses
+        the kinematics of :meth:`end_link` for the same (q, q̇); one kernel call
+        (compiled or interpreted, :attr:`backend`).
+
+        Args:
+            q: controlled joint positions, shape (n,) [rad or m].
+            dq: controlled joint velocities, shape (n,) [rad/s or m/s].
+            cmd: [ε_X [rad/s²], a_X [m/s²]], shape (6,).
+
+        Returns:
+            q̈, shape (n,) (not clipped to :attr:`accel_limit`).
+
+        Raises:
+            RobotModelError: fewer than 6 controlled joints (no full pose).
+            InvalidJointStateError: bad q or q̇.
+            ShapeError, InvalidValueError: ``cmd`` not 6 finite numbers.
+            SingularConfigurationError: no solution (J singular with damping off).
+        """
+        return _pose.pose_joint_accelerations(self, q, dq, cmd)  # it finds the thread's copy
+
+    def pose_joint_accelerations_reference(self, q: Any, dq: Any, cmd: Any) -> FloatArray:
+        """:meth:`pose_joint_accelerations` with numpy and the SPATIAL drift (tests' reference).
+
+        See :func:`manipquat.robot.pose.pose_joint_accelerations_reference`. Sets
+        ``last_damped``.
+        """
+        ddq, self.last_damped = _pose.pose_joint_accelerations_reference(self, q, dq, cmd)
         return ddq
 
 
