@@ -31,7 +31,9 @@ PKG = "manipquat"
 #: the layers, bottom to top: a module may import its own layer and the layers below it
 LAYERS = ("base", "kernels", "programs", "paper", "robot", "control", "sim", "viz", "cli")
 #: the top-level modules of the base layer (``manipquat/__init__.py`` is the front door, exempt)
-BASE_MODULES = frozenset({"_version", "exceptions", "_validate", "_compat", "quaternion", "frames"})
+BASE_MODULES = frozenset(
+    {"_version", "exceptions", "_validate", "_compat", "quaternion", "frames", "dualquat"}
+)
 
 #: third-party package -> the layers allowed to import it (``lazy``: only inside functions)
 HEAVY: dict[str, tuple[tuple[str, ...], bool]] = {
@@ -39,6 +41,11 @@ HEAVY: dict[str, tuple[tuple[str, ...], bool]] = {
     "numba": (("kernels",), False),
     "meshcat": (("viz", "cli"), True),
     "matplotlib": (("viz", "cli"), True),
+    "mujoco": (("sim",), False),
+}
+#: third-party package -> the only modules (name prefixes) that may import it
+HEAVY_MODULES: dict[str, tuple[str, ...]] = {
+    "mujoco": ("manipquat.sim.mujoco", "manipquat.sim._mujoco_"),
 }
 
 #: (module, third-party package) pairs that break the rule today, each with the way out; the
@@ -271,6 +278,9 @@ def heavy_violations(src: Path) -> list[tuple[str, str, str]]:
             bad.append((imp.module, imp.target, f"{where} imports {imp.target} (only {allowed})"))
         elif lazy_only and not imp.lazy:
             bad.append((imp.module, imp.target, f"{where} imports {imp.target} at module level"))
+        elif not imp.module.startswith(HEAVY_MODULES.get(imp.target, ("",))):
+            only = HEAVY_MODULES[imp.target]
+            bad.append((imp.module, imp.target, f"{where} imports {imp.target} (only {only})"))
     return bad
 
 
@@ -365,7 +375,8 @@ def test_the_cycle_check_catches_a_lazy_cycle(tmp_path):
 
 def test_the_checks_catch_an_unassigned_module_and_a_misplaced_dependency(tmp_path):
     """A new top-level module is reported as unassigned; numba outside kernels/, pinocchio
-    outside robot/ and a module-level matplotlib import in viz/ are reported.
+    outside robot/, a module-level matplotlib import in viz/ and mujoco outside sim/mujoco*.py
+    are reported.
     """
     src = _tree(
         tmp_path,
@@ -373,6 +384,8 @@ def test_the_checks_catch_an_unassigned_module_and_a_misplaced_dependency(tmp_pa
             "manipquat/helpers.py": "",
             "manipquat/paper/laws.py": "import numba\ndef f():\n    import pinocchio as pin\n",
             "manipquat/viz/__init__.py": "import matplotlib.pyplot as plt\n",
+            "manipquat/sim/simulate.py": "def f():\n    import mujoco\n",
+            "manipquat/sim/mujoco.py": "import mujoco\n",
         },
     )
     assert unassigned_modules(src) == ["manipquat.helpers"]
@@ -381,6 +394,7 @@ def test_the_checks_catch_an_unassigned_module_and_a_misplaced_dependency(tmp_pa
         ("manipquat.paper.laws", "numba"),
         ("manipquat.paper.laws", "pinocchio"),
         ("manipquat.viz", "matplotlib"),
+        ("manipquat.sim.simulate", "mujoco"),
     }
 
 
@@ -390,8 +404,9 @@ def test_the_checks_catch_an_unassigned_module_and_a_misplaced_dependency(tmp_pa
 
 
 def test_heavy_dependencies_stay_in_their_layer():
-    """Only robot/ imports pinocchio, only kernels/ imports numba, and meshcat and matplotlib
-    are imported only inside functions of viz/ and cli/ (apart from KNOWN_EXCEPTIONS).
+    """Only robot/ imports pinocchio, only kernels/ imports numba, only sim/mujoco*.py imports
+    mujoco, and meshcat and matplotlib are imported only inside functions of viz/ and cli/
+    (apart from KNOWN_EXCEPTIONS).
     """
     bad = [line for m, p, line in heavy_violations(SRC) if (m, p) not in KNOWN_EXCEPTIONS]
     assert bad == []
@@ -478,7 +493,8 @@ _FRESH = textwrap.dedent(
     """
     import json, sys, warnings
     import manipquat as mq
-    heavy = sorted(m for m in ("pinocchio", "numba", "meshcat", "matplotlib") if m in sys.modules)
+    heavy = sorted(m for m in ("pinocchio", "numba", "meshcat", "matplotlib", "mujoco")
+                   if m in sys.modules)
     wrist = mq.wrist.orientation([0.0, 0.0, 0.0]).tolist()
     from manipquat import _compat
     old = {}
@@ -512,7 +528,7 @@ def fresh() -> dict:
 
 
 def test_import_manipquat_is_light(fresh):
-    """``import manipquat`` loads neither pinocchio, numba, meshcat nor matplotlib."""
+    """``import manipquat`` loads neither pinocchio, numba, meshcat, matplotlib nor mujoco."""
     assert fresh["heavy"] == []
 
 

@@ -46,7 +46,14 @@ class Measurement:
 
 
 class Plant(Protocol):
-    """The interface :func:`simulate` needs from a plant."""
+    """The interface :func:`simulate` needs from a plant.
+
+    Optional, for a plant driven by torques (:mod:`manipquat.sim.dynamics`): ``prepare(mode,
+    dt, control_dt)`` (checks the set-up before a run), ``hold_command(x, command, t)`` (the
+    command applied over the integration step at t, sampled mode), ``advance(x, command, t,
+    h)`` (the plant integrates itself over the step, e.g. MuJoCo's ``mj_step``) and
+    ``describe()`` (recorded as ``SimResult.meta["dynamics"]``).
+    """
 
     nq: int
     nv: int

@@ -10,6 +10,8 @@ Plants (the paper's *kinematic* problem: the commanded ε is realized exactly):
   :class:`~manipquat.robot.Manipulator`): joints as double integrators
   driven by q̈ = ``joint_accelerations(q, q̇, ε)``; position, velocity and
   acceleration limits are enforced and flagged.
+* ``plant="pinocchio"`` or ``"mujoco"``: the arm driven by the computed torque of that q̈
+  (:mod:`manipquat.sim.dynamics`, :mod:`manipquat.sim.mujoco`).
 
 Modes:
 
@@ -59,9 +61,10 @@ from .._validate import FloatArray
 from ..control.controller import OrientationController, initial_error
 from ..exceptions import ConfigError, JointLimitWarning, ManipQuatError
 from ..paper.response import error_response
+from ._plant_choice import default_mode, resolve_plant
 from .pipeline import _check_models, _Pipeline
 from .plants import ManipulatorPlant, Measurement, Plant, RigidBody, _as_plant
-from .result import SimResult
+from .result import SimResult, check_step_cap
 from .sensors import (
     ActuatorModel,
     Disturbance,
@@ -85,15 +88,16 @@ def _gain_meta(g: Any) -> Any:
 
 
 def simulate(
-    plant: Any,
-    controller: OrientationController,
-    q0: Any,
+    system: Any = None,
+    controller: Any = None,
+    q0: Any = None,
     dq0: Any = None,
     duration: float = 10.0,
     dt: float = 1e-3,
     *,
+    plant: Any = None,
     t0: float = 0.0,
-    mode: Literal["continuous", "sampled"] = "continuous",
+    mode: Literal["continuous", "sampled"] | None = None,
     control_dt: float | None = None,
     sensor: Literal["state", "gyro"] = "state",
     progress: Callable[[float], None] | None = None,
@@ -101,11 +105,17 @@ def simulate(
     actuator: ActuatorModel | None = None,
     disturbance: Disturbance | None = None,
     engine: Literal["reference", "fast"] = "reference",
+    max_steps: int | None = None,
 ) -> SimResult:
     """Run a closed loop of ``plant`` under ``controller`` and record it every ``dt``.
 
     Args:
-        plant: :class:`RigidBody`, a :class:`~manipquat.robot.Manipulator`, or a Plant.
+        system: :class:`RigidBody`, a :class:`~manipquat.robot.Manipulator`, or a Plant.
+        plant: how the arm ``system`` moves: None or ``"kinematic"`` (the commanded q̈ is
+            realized exactly), ``"pinocchio"`` (joint torques, the computed torque through
+            Pinocchio's dynamics: :class:`~manipquat.sim.dynamics.DynamicsPlant`) or
+            ``"mujoco"`` (joint torques into MuJoCo: :class:`~manipquat.sim.mujoco.MujocoPlant`);
+            or a plant object (then ``system`` is omitted).
         controller: the orientation controller (it is reset at t0 from the
             initial measurement; its frame selects the law).
         q0: initial plant position (rigid body: λ⁺ (4,); manipulator: joint positions).
@@ -114,7 +124,8 @@ def simulate(
         duration: simulated time [s], > 0.
         dt: integration and recording step [s], > 0.
         t0: start time [s].
-        mode: ``"continuous"`` or ``"sampled"`` (module docs).
+        mode: ``"continuous"`` or ``"sampled"`` (module docs); None: sampled for a plant that
+            integrates itself (MuJoCo), continuous otherwise.
         control_dt: controller period [s] in sampled mode (an integer multiple of
             ``dt``; default ``dt``).
         sensor: ``"state"`` or ``"gyro"`` (module docs).
@@ -130,12 +141,32 @@ def simulate(
         actuator: actuator lag and stuck joints (:class:`~manipquat.sim.sensors.ActuatorModel`).
         disturbance: angular-acceleration disturbance ε*
             (:class:`~manipquat.sim.sensors.Disturbance`), in the law's frame.
+        max_steps: the most steps a run may take; default: the number whose record fits in
+            512 MiB (:func:`~manipquat.sim.result.check_step_cap`, about 1.8 million steps for
+            a rigid body). A longer run is refused before anything is allocated.
 
     Returns:
         SimResult with N = round(duration/dt) + 1 samples.
     """
     if engine not in ("reference", "fast"):
         raise ConfigError(f"engine: expected 'reference' or 'fast', got {engine!r}")
+    if controller is None or q0 is None:
+        raise TypeError("simulate() needs a plant, a controller and q0")
+    plant = resolve_plant(system, plant, engine)
+    from .pose import is_pose_controller  # full pose: its own continuous loop (sim/pose.py)
+
+    if is_pose_controller(controller):
+        from .pose import check_pose_options, simulate_pose
+
+        check_pose_options(mode, engine, sensor, sensors, actuator, disturbance)
+        run = simulate_pose(
+            plant, controller, q0, dq0, duration, dt, t0=t0, progress=progress, max_steps=max_steps
+        )
+        _warn_limits(run.t, run.limit_flags, str(run.meta.get("plant", "plant")),
+                     getattr(plant, "limit_names", _LIMIT_NAMES))  # fmt: skip
+        return run
+    if mode is None:
+        mode = default_mode(plant)
     if engine == "fast":
         if (
             mode != "sampled"
@@ -153,7 +184,10 @@ def simulate(
             )
         from .fast import simulate_fast
 
-        res = simulate_fast(plant, controller, q0, dq0, duration, dt, t0=t0, progress=progress)
+        if hasattr(plant, "capture_posture"):  # a new episode: the posture "start" is q0
+            plant.capture_posture(_as_plant(plant).initial_state(q0, dq0)[0])
+        res = simulate_fast(plant, controller, q0, dq0, duration, dt, t0=t0, progress=progress,
+                            max_steps=max_steps)  # fmt: skip
         _warn_limits(res.t, res.limit_flags, str(res.meta.get("plant", "plant")))
         return res
     for attr in ("frame", "reset", "update", "evaluate", "initial_states", "program_state"):
@@ -188,8 +222,7 @@ def simulate(
     n_steps = round(T / h)
     if n_steps < 1:
         raise ConfigError(f"duration {T} s is shorter than one step dt = {h} s")
-    if n_steps > 50_000_000:
-        raise ConfigError(f"{n_steps} steps is too many; increase dt or shorten the duration")
+    check_step_cap(n_steps, pl.nq, pl.nv, max_steps, "simulate")
     ratio = 1
     if mode == "sampled":
         cdt = h if control_dt is None else v.positive_time(control_dt, "control_dt")
@@ -197,9 +230,15 @@ def simulate(
         if ratio < 1 or abs(ratio * h - cdt) > 1e-9 * cdt:
             raise ConfigError(f"control_dt = {cdt} s must be an integer multiple of dt = {h} s")
     sm, act, dist = _check_models(sensors, actuator, disturbance, mode, pl, ratio * h, h)
+    if hasattr(pl, "prepare"):  # a torque plant checks the set-up and resets its torque path
+        pl.prepare(mode, h, ratio * h)
+    hold_fn = getattr(pl, "hold_command", None)  # its torque loop, per integration step
+    advance = getattr(pl, "advance", None)  # a plant that integrates itself (MuJoCo)
     if hasattr(getattr(pl, "m", None), "reset_sign"):
         pl.m.reset_sign()
     q, dq = pl.initial_state(q0, dq0)
+    if hasattr(getattr(pl, "m", None), "capture_posture"):
+        pl.m.capture_posture(q)  # a new episode: the posture "start" is q0
     meas = pl.measure(q, dq)
     frame = controller.frame
     om_law = meas.omega_body if frame == "body" else meas.omega_inertial
@@ -351,7 +390,17 @@ def simulate(
             raise ManipQuatError(f"simulation state became non-finite at t = {t:.6g} s")
 
     report_every = max(1, n_steps // 100)
-    if mode == "continuous":
+    own_loop = getattr(pl, "fused_loop", None)  # a plant's own sampled loop (MuJoCo's)
+    if own_loop is not None:
+        own_loop = own_loop(controller, mode, ratio, sensor, (sm, act, dist))
+    if own_loop is not None:  # the same numbers as the loop below (sim/_mujoco_loop.py)
+        own_loop(rec, om_true, recovered, damped, t0f, h, n_steps, lam_ref[0], progress)
+        saturated |= rec["limit_flags"][:, 2]
+        if eps_lim is not None:
+            saturated |= (
+                np.einsum("ij,ij->i", rec["eps"], rec["eps"]) >= (eps_lim * (1.0 - 1e-12)) ** 2
+            )
+    elif mode == "continuous":
         y = np.empty(ny)
         y[: pl.nq] = q
         y[pl.nq : nx] = dq
@@ -446,14 +495,17 @@ def simulate(
                 hold_damped = bool(getattr(damp_src, "last_damped", False))
             faulty[i] = stuck_now(t)
             damped[i] = hold_damped
+            if hold_fn is not None:
+                ddq_hold = hold_fn(x, ddq_hold, t)
             if i == n_steps:
-                _, flags = prhs(x, ddq_hold, t)
+                k_end, flags = prhs(x, ddq_hold, t)
                 record(
                     i,
                     t,
                     x,
                     eps,
-                    x[nx:] if lag else ddq_hold,
+                    # the realized q̈ (a torque plant holds τ, not q̈)
+                    x[nx:] if lag else (k_end[pl.nq : nx] if hold_fn is not None else ddq_hold),
                     flags,
                     mm,
                     om,
@@ -462,10 +514,13 @@ def simulate(
                 break
             k1, flags = prhs(x, ddq_hold, t)
             record(i, t, x, eps, k1[pl.nq : nx], flags, mm, om, states_rec)
-            k2 = prhs(x + 0.5 * h * k1, ddq_hold, t + 0.5 * h)[0]
-            k3 = prhs(x + 0.5 * h * k2, ddq_hold, t + 0.5 * h)[0]
-            k4 = prhs(x + h * k3, ddq_hold, t + h)[0]
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            if advance is not None:
+                x = advance(x, ddq_hold, t, h)
+            else:
+                k2 = prhs(x + 0.5 * h * k1, ddq_hold, t + 0.5 * h)[0]
+                k3 = prhs(x + 0.5 * h * k2, ddq_hold, t + 0.5 * h)[0]
+                k4 = prhs(x + h * k3, ddq_hold, t + h)[0]
+                x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
             if stuck_on and stuck_now(t + h):
                 x[pl.nq : nx][stuck] = 0.0
             check(x, t + h)
@@ -501,11 +556,14 @@ def simulate(
     meta["n_rejected"] = int(rejected.sum())
     meta["n_recoveries"] = int(recovered.sum())
     meta["n_damped"] = int(damped.sum())
-    _warn_limits(rec["t"], rec["limit_flags"], getattr(pl, "name", type(pl).__name__))
+    _warn_limits(rec["t"], rec["limit_flags"], getattr(pl, "name", type(pl).__name__),
+                 getattr(pl, "limit_names", _LIMIT_NAMES))  # fmt: skip
     if sm is not None:
         meta["sensors"] = sm.describe()
     if act is not None:
         meta["actuator"] = act.describe()
+    if hasattr(pl, "describe"):
+        meta["dynamics"] = pl.describe()
     if dist is not None:
         meta["disturbance"] = dist.describe()
     return SimResult(
@@ -522,10 +580,14 @@ def simulate(
     )
 
 
+#: what the three columns of SimResult.limit_flags flag (a plant may name its own:
+#: ``limit_names``, e.g. a torque plant's third column is its effort or acceleration limit)
 _LIMIT_NAMES = ("position", "velocity", "acceleration")
 
 
-def _warn_limits(t: FloatArray, flags: NDArray[np.bool_], plant: str) -> None:
+def _warn_limits(
+    t: FloatArray, flags: NDArray[np.bool_], plant: str, names: tuple[str, ...] = _LIMIT_NAMES
+) -> None:
     """Issue one :class:`JointLimitWarning` per run if any joint limit bound."""
     flags = np.asarray(flags, dtype=bool)
     if flags.size == 0 or not flags.any():
@@ -533,7 +595,7 @@ def _warn_limits(t: FloatArray, flags: NDArray[np.bool_], plant: str) -> None:
     first = [int(np.flatnonzero(flags[:, j])[0]) if flags[:, j].any() else -1 for j in range(3)]
     parts = [
         f"{name} limit first at t = {float(t[i]):.6g} s ({int(flags[:, j].sum())} steps)"
-        for j, (name, i) in enumerate(zip(_LIMIT_NAMES, first, strict=True))
+        for j, (name, i) in enumerate(zip(names, first, strict=True))
         if i >= 0
     ]
     warnings.warn(
