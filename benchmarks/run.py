@@ -31,6 +31,10 @@ if str(HERE.parent) not in sys.path:  # `python benchmarks/run.py` from the root
     sys.path.insert(0, str(HERE.parent))
 
 from benchmarks import baselines  # noqa: E402
+from benchmarks.pose import pose_benchmarks, pose_ratios  # noqa: E402
+from benchmarks.torque import mujoco_rtf, torque_ratios, torque_step_benchmarks  # noqa: E402
+from manipquat.cli._args import guarded  # noqa: E402
+from manipquat.cli._files import JSON_MARK, check_output  # noqa: E402
 
 
 def machine() -> dict[str, Any]:
@@ -181,7 +185,7 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
     z = np.zeros(m.nq)
     loc = pin.ReferenceFrame.LOCAL
 
-    def bare_pinocchio() -> None:  # the issue's sequence: FK + frame Jacobian + drift
+    def bare_pinocchio() -> None:  # what a user calls: FK + frame Jacobian + velocity + drift
         q, dq = nxt()
         pin.forwardKinematics(md, d, q, dq, z)
         pin.updateFramePlacement(md, d, fid)
@@ -244,6 +248,8 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
         "ctrl.error (one read)": lambda: cm.error,
     }
     res.update(interleaved(ctrls, max(n // 4, 500)))
+    if name == "ur5":  # the full-pose loop and its bare Pinocchio calls (benchmarks/pose.py)
+        res.update(pose_benchmarks(n, interleaved))
     return res
 
 
@@ -425,6 +431,10 @@ def _ratios(res: dict[str, Any]) -> dict[str, float]:
             r["ctrl.health (one read)"]["median_us"] / r["ctrl.update"]["median_us"]
         )
         out[f"{robot}: simulate_fast real-time factor"] = res["rtf"][robot]["simulate_fast rtf"]
+    if "pose: documented loop" in res["step"]["ur5"]:
+        out.update(pose_ratios(res["step"]["ur5"]))
+    if "torque" in res:  # the computed-torque step and the MuJoCo loops (benchmarks/torque.py)
+        out.update(torque_ratios(res["torque"]["step"], res["torque"]["rtf"]))
     out["batch body-steps/s"] = res["batch"]["body_steps_per_s"]
     return out
 
@@ -438,7 +448,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=None,
         help="also write the results as JSON to this path (nothing is written by default)",
     )
+    p.add_argument("--force", action="store_true", help="replace a file not written by manipquat")
     ns = p.parse_args(argv)
+    dest = _json_output(ns.json, ns.force)
     n = 3000 if ns.quick else 20000
     results: dict[str, Any] = {"machine": machine(), "step": {}, "rtf": {}}
     for robot in ("wrist", "ur5"):
@@ -449,15 +461,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         results["rtf"][robot] = rtf_benchmarks(robot, 1 if ns.quick else 3)
     print("batch ...", file=sys.stderr)
     results["batch"] = batch_benchmark(10_000, 20 if ns.quick else 100)
+    print("torques and MuJoCo ...", file=sys.stderr)
+    results["torque"] = {"step": torque_step_benchmarks(n, interleaved),
+                         "rtf": mujoco_rtf(1 if ns.quick else 3, interleaved)}  # fmt: skip
     results["ratios"] = _ratios(results)
     results["machine"]["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
     print(json.dumps(results["machine"]))
     print(_fmt_table(results))
-    if ns.json:
-        Path(ns.json).write_text(json.dumps(results, indent=2))
-        print(f"\nwritten: {ns.json}")
+    if dest is not None:
+        dest.write_text(json.dumps({JSON_MARK: "manipquat bench", **results}, indent=2))
+        print(f"\nwritten: {dest}")
     return 0
 
 
+def _json_output(path: str | None, force: bool) -> Path | None:
+    """The ``--json`` file, checked before the minutes of measuring (None: not asked).
+
+    The command line's rules (:func:`manipquat.cli._files.check_output`): the folder can be
+    written, and an existing file that manipquat did not write is replaced only with --force.
+    """
+    return None if path is None else check_output(path, option="--json", force=force)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(guarded("manipquat bench", main))

@@ -34,7 +34,9 @@ def main() -> None:
     # program: hold an orientation 30° away from the start (pure stabilization)
     target = quat.mul(quat.from_axis_angle([0.2, 1.0, 0.3], math.radians(30.0)), s.lam)
     ctrl = mq.OrientationController(mq.ConstantOrientation(target), 4.0, 8.0, frame="body")
-    ctrl.reset(0.0, s.lam, s.omega_body)
+    # No ctrl.reset() needed: the first update resets the controller at its own t and
+    # measurement, as in the README loop. Call ctrl.reset(t, lam, omega) only to restart
+    # the law after a pause in the loop.
 
     n = round(args.duration / dt)
     worst = 0.0
@@ -42,7 +44,7 @@ def main() -> None:
     for i in range(n):
         t = i * dt
         s = manip.end_link(q, dq)  # λ, ω_X, J, J̇q̇ from Pinocchio
-        eps = ctrl.update(t, s.lam, s.omega_body, dt)  # ε_X [rad/s²], law (2.6)
+        eps = ctrl.update(t, s.lam, s.omega_body, dt)  # ε_X [rad/s²], body-frame law (2.14)/(3.3)
         ddq = manip.joint_accelerations(q, dq, eps)  # q̈ [rad/s²]
         dq = dq + ddq * dt  # the "robot": semi-implicit Euler
         q = q + dq * dt

@@ -1,7 +1,7 @@
 """A free rigid body under the strapdown algorithm (3.1)-(3.3) of the paper.
 
 Only the body angular rate ω_X is measured (a gyro); the orientation λ⁺ is
-integrated by (3.1) inside the controller, and the body-frame law (2.6)/(3.3)
+integrated by (3.1) inside the controller, and the body-frame law (2.14)/(3.3)
 commands the angular acceleration ε_X. The run is sampled at 1 kHz
 (zero-order hold), like a real flight computer.
 

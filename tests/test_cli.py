@@ -52,7 +52,8 @@ def test_demo_writes_what_it_claims(robot, tmp_path, capsys):
     )
     out = capsys.readouterr().out
     assert rc == 0
-    assert "settling time (2 %), predicted" in out and "peak |q̈|" in out
+    assert "settling time (2 %), predicted" in out
+    assert ("peak |ω_X'|" if robot == "rigid-body" else "peak |q̈|, norm over the joints") in out
     for p in (html, png, npz):
         assert str(p.resolve()) in out
     loaded = SimResult.load(npz)
@@ -65,13 +66,18 @@ def test_demo_writes_what_it_claims(robot, tmp_path, capsys):
 
 
 def test_default_demo_headless_subprocess(tmp_path):
-    """`manipquat demo` with no display and no TTY (CI) runs to completion, writes the HTML
-    replay and the plot into ./manipquat-demo/, prints their paths and exits 0.
+    """`manipquat demo` with no display and no TTY (CI) runs to completion on the fused
+    engine, writes the HTML replay and the plot into a fresh folder under the temporary folder
+    (never the current one), prints their paths and exits 0.
     """
+    cwd, tmp = tmp_path / "cwd", tmp_path / "tmp"
+    cwd.mkdir()
+    tmp.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["TMPDIR"] = str(tmp)
     r = subprocess.run(
         [sys.executable, "-m", "manipquat.cli", "demo", "--duration", str(DURATION)],
-        cwd=tmp_path,
+        cwd=cwd,
         env=env,
         stdin=subprocess.DEVNULL,
         capture_output=True,
@@ -79,10 +85,14 @@ def test_default_demo_headless_subprocess(tmp_path):
         timeout=120,
     )
     assert r.returncode == 0, r.stderr
-    files = sorted(p.name for p in (tmp_path / cli.DEFAULT_OUT_DIR).iterdir())
+    assert list(cwd.iterdir()) == []
+    (folder,) = tmp.iterdir()
+    assert folder.name.startswith(cli.DEMO_FOLDER_PREFIX)
+    files = sorted(p.name for p in folder.iterdir())
     assert files == ["wrist-turn-body.html", "wrist-turn-body.png"]
     for f in files:
-        assert str((tmp_path / cli.DEFAULT_OUT_DIR / f).resolve()) in r.stdout
+        assert str((folder / f).resolve()) in r.stdout
+    assert "sampled at 1000 Hz" in r.stdout
 
 
 def one_error_line(capsys) -> str:
@@ -129,7 +139,8 @@ def test_unwritable_output_is_one_line_exit_2(tmp_path, capsys):
     blocker.write_text("x")
     assert cli.main(["demo", "--no-browser", "--html", str(blocker / "x.html")]) == 2
     line = one_error_line(capsys)
-    assert "x.html" in line and "not a directory" in line
+    assert line.startswith("manipquat demo: error: cannot write --html")
+    assert "x.html" in line and "is a file, not a folder" in line
 
 
 def test_simulate_toml_and_json_and_plot(tmp_path, capsys):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -209,7 +210,9 @@ def test_main_rejects_bad_options(capsys):
     assert main(["--laws", "chelnokov,pid", "--no-write"]) == 2
     assert "pid" in capsys.readouterr().err
     assert main(["--laws", "log-pd", "--no-write"]) == 2
-    assert main(["--omega-n", "-1", "--no-write"]) == 2
+    with pytest.raises(SystemExit) as e:
+        main(["--omega-n", "-1", "--no-write"])
+    assert e.value.code == 2
     assert "-1" in capsys.readouterr().err
 
 
@@ -232,7 +235,7 @@ def test_compare_writes_where_told_and_never_into_the_checkout(tmp_path, monkeyp
     work.mkdir()
     fresh_root.mkdir()
     monkeypatch.chdir(work)
-    monkeypatch.setattr(cmp.tempfile, "tempdir", str(fresh_root))
+    monkeypatch.setattr(tempfile, "tempdir", str(fresh_root))
     args = ["--quick", "--laws", "chelnokov", "--no-plots", "--jobs", "1"]
     assert cmp.main(args) == 0
     out = capsys.readouterr().out

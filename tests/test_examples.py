@@ -1,7 +1,9 @@
-"""Every script in examples/ runs to completion as written (short options keep this fast)."""
+"""Every script in examples/ runs to completion as written (short options keep this fast),
+using only the public API."""
 
 from __future__ import annotations
 
+import ast
 import os
 import subprocess
 import sys
@@ -14,7 +16,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 CASES = {
     "rigid_body_strapdown.py": ["--duration", "0.3"],
     "wrist_meshcat.py": ["--duration", "0.3", "--no-browser", "--out-dir", "{tmp}"],
-    "ur5_and_wrist.py": ["--duration", "0.2"],
+    "ur5_and_wrist.py": [],  # the default 10 s: the fused engine runs it in well under 1 s
     "control_loop_1khz.py": ["--duration", "0.3"],
     "compare_pinocchio_analytic.py": ["--samples", "50"],
 }
@@ -47,3 +49,30 @@ def test_example_runs(script, tmp_path):
     assert r.stdout.strip()
     if script == "wrist_meshcat.py":
         assert (tmp_path / "wrist.html").stat().st_size > 500_000
+    if script == "ur5_and_wrist.py":  # long enough to converge, and it says so
+        assert "both follow the closed form" in r.stdout and "both converged" in r.stdout
+    assert list(p.name for p in tmp_path.iterdir()) in ([], ["wrist.html"])
+
+
+#: What an example may import from manipquat: the front door and its public modules.
+PUBLIC = {"manipquat", "manipquat.quaternion", "manipquat.viz", "manipquat.wrist",
+          "manipquat.exceptions", "manipquat.frames"}  # fmt: skip
+
+
+@pytest.mark.parametrize("script", sorted(CASES))
+def test_example_uses_only_the_public_api(script):
+    """No example imports an internal module (manipquat.cli.demos, manipquat.sim.*, ...), and
+    none reaches one through an attribute of the package (mq.cli, mq.demos, ...).
+    """
+    tree = ast.parse((EXAMPLES / script).read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("manipquat"):
+            assert node.module in PUBLIC, (script, node.module)
+            for a in node.names:
+                assert a.name not in ("cli", "demos", "sim", "control", "robot"), (script, a.name)
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("manipquat"):
+                    assert a.name in PUBLIC, (script, a.name)
+        elif isinstance(node, ast.Attribute) and node.attr in ("cli", "demos", "run_demo", "sim"):
+            pytest.fail(f"{script} uses the internal {node.attr!r}")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import base64
 import math
 import os
 import re
@@ -72,18 +71,44 @@ def test_replay_triads_follow_the_run(robot):
 
 
 def test_html_export_is_standalone_and_autoplays(tmp_path):
-    """The exported page inlines the viewer, rebuilds the scene from base64 commands with the
-    animation last, and starts playback on the window's load event.
+    """The exported page inlines the viewer and carries the scene as one compressed stream
+    that decodes (as the page's script does) to the window's commands, animation last; it
+    plays once the page has loaded and the scene is built.
     """
+    from manipquat.viz.html import unpack_commands
+
     run, _, plant = demos.run_demo("wrist", duration=0.5)
+    scene, window = viz.offline_scene(plant)
+    scene.show(run.q[0], run.lam[0], run.lam_prog[0])
+    scene.play(run, 30.0, play=False)
     p = viz.export_html(run, plant, tmp_path / "w.html")
     text = p.read_text(encoding="utf-8")
     assert "http://" not in text.split("<script>")[0]  # nothing fetched from a server
-    cmds = re.findall(r'^"([A-Za-z0-9+/=]+)"', text, flags=re.M)
+    (blob,) = re.findall(
+        r'<script id="manipquat-scene" type="application/octet-stream">\s*([A-Za-z0-9+/=]+)\s*<',
+        text,
+    )
+    cmds = unpack_commands(blob)
+
+    def what(c):  # (type, path) of a command (objects carry fresh uuids in every scene)
+        d = umsgpack.unpackb(c)
+        return d["type"], d.get("path")
+
+    assert [what(c) for c in cmds] == [what(c) for c in window.commands()]
+    types = [umsgpack.unpackb(c)["type"] for c in cmds]
     assert len(cmds) > 10
-    types = [umsgpack.unpackb(base64.b64decode(c))["type"] for c in cmds]
     assert types[-1] == "set_animation" and types.count("set_animation") == 1
     assert 'addEventListener("load"' in text and "viewer.animator.play()" in text
+    assert 'new DecompressionStream("gzip")' in text
+
+
+def test_html_replay_of_the_ur5_is_small(tmp_path):
+    """The UR5 replay (meshes of about 7 MB as XML) is written in under 5 MB: the scene is
+    compressed (it was 10.9 MB uncompressed for a 10-s run; a 1-s run holds the same meshes).
+    """
+    run, _, plant = demos.run_demo("ur5", duration=1.0)
+    p = viz.export_html(run, plant, tmp_path / "ur5.html")
+    assert p.stat().st_size < 5_000_000
 
 
 def test_meshcat_is_not_imported_by_the_package():
@@ -186,3 +211,53 @@ def test_no_orphan_server_after_parent_is_killed(sig):
         if p.poll() is None:
             p.kill()
             p.wait()
+
+
+def test_the_plot_shows_the_error_angle_and_its_settling_time():
+    """The figure's first panel is the error angle θ(t) [deg] on a log scale: its curve is
+    angle(run.error) in degrees, the closed form's is angle(predicted_error()), and the two
+    vertical lines sit at the settling times the demo's table prints (summarize()).
+    """
+    pytest.importorskip("matplotlib")
+    from manipquat.viz import plots
+
+    run, summary, _ = demos.run_demo("rigid-body", "hold", duration=6.0, dt=1e-2)
+    fig = plots.figure(run)
+    (ax,) = [a for a in fig.axes if a.get_gid() == "angle"]
+    assert ax.get_yscale() == "log"
+    lines = {ln.get_gid(): ln for ln in ax.get_lines()}
+    theta = np.rad2deg(quat.angle(run.error))
+    np.testing.assert_allclose(lines["theta"].get_ydata(), np.maximum(theta, theta[0] * 1e-8))
+    np.testing.assert_allclose(
+        lines["theta_predicted"].get_ydata()[:50],
+        np.rad2deg(quat.angle(run.predicted_error()))[:50],
+    )
+    assert lines["settling"].get_xdata()[0] == pytest.approx(summary.settling_measured)
+    assert lines["settling_predicted"].get_xdata()[0] == pytest.approx(summary.settling_predicted)
+    assert 0 < summary.settling_measured < 6.0
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def test_replay_of_a_frame_whose_name_a_fixed_joint_shares():
+    """z1's ``gripperStator`` names both a fixed joint's frame and its link's frame: the scene
+    finds the link's (Pinocchio's ``getFrameId`` alone raised here), and the actual triad shows
+    the run's λ⁺.
+    """
+    import manipquat as mq
+
+    arm = mq.Manipulator.from_example_robot_data("z1", frame="gripperStator")
+    q0 = np.array([0.0, 0.8, -0.9, 0.2, 0.1, 0.3])
+    lam0 = arm.end_link(q0, np.zeros(arm.nq)).lam
+    ctrl = mq.OrientationController(
+        mq.PlaneEulerTurn.about_axis([0.3, 0.5, 1.0], 0.5, 0.2, start=lam0), k=4.0, l=8.0
+    )
+    run = mq.simulate(arm, ctrl, q0, duration=0.2, mode="sampled", engine="fast")
+    scene, window = viz.offline_scene(arm)
+    scene.play(run, 20.0, play=False)
+    actual = animation_tracks(window)["/meshcat/manipquat/actual"]
+    got = xyzw_to_wxyz(actual[".quaternion"])
+    ref = run.lam[scene.frame_indices(run, 20.0)]
+    d = np.minimum(np.abs(got - ref).max(axis=1), np.abs(got + ref).max(axis=1))
+    assert d.max() < 1e-9

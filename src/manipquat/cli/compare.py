@@ -42,7 +42,6 @@ import argparse
 import json
 import math
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -143,6 +142,9 @@ class HarnessConfig:
         seed: seed of the noise generator (the same sequence for every law).
         max_accel_rigid: |ε| bound of the rigid body in the limit cases [rad/s²].
         accel_limit_wrist: joint acceleration bound of the wrist in the limit cases [rad/s²].
+        dynamics: how the wrist moves: ``"kinematic"`` (q̈ realized exactly), ``"pinocchio"``
+            or ``"mujoco"`` (the computed torque into that physics; the rigid body stays
+            kinematic).
     """
 
     omega_n: float = 2.0
@@ -165,6 +167,7 @@ class HarnessConfig:
     gyro_noise_heavy: float = 0.2
     seed: int = 20260
     max_accel_rigid: float = 3.0
+    dynamics: str = "kinematic"
     accel_limit_wrist: float = 3.0
 
 
@@ -438,6 +441,8 @@ def setup(case: Case, cfg: HarnessConfig | None = None) -> Setup:
         "control_dt": c.control_dt if sampled else None,
         "sensor": "state",
     }
+    if wrist and c.dynamics != "kinematic":
+        sim_kwargs["plant"] = c.dynamics  # the computed torque into Pinocchio or MuJoCo
     sensor = None
     if sampled:
         noise = {"bias": 0.0, "noise": c.gyro_noise, "heavy-noise": c.gyro_noise_heavy}[case.sensor]
@@ -990,19 +995,21 @@ def write_plots(res: BenchmarkResult, img_dir: Path) -> list[Path]:
         ax.grid(alpha=0.3)
 
     if _group_cases(res, "angles"):
-        fig, axs = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
-        picks = [
+        preferred = [
             (Case("angles", 170.0), "bandwidth"),
             (Case("angles", 170.0), "peak"),
             (Case("angles", 180.0, rate_error=True), "bandwidth"),
             (Case("angles", 180.0, -1, rate_error=True), "bandwidth"),
         ]
+        others = [(c, m) for c in _group_cases(res, "angles") for m in ("bandwidth", "peak")]
+        picks = _panels(res, preferred + others, 4)
+        fig, axs = plt.subplots(*_grid(len(picks)), figsize=(10, 7), sharex=True, squeeze=False)
         for ax, (case, m) in zip(axs.ravel(), picks, strict=True):
             traces(ax, case, m, f"{case.label}, gains matched by {m}", laws)
         axs[0, 0].legend(fontsize=8)
         fig.tight_layout()
         p = img_dir / "compare_angles.png"
-        fig.savefig(p, dpi=90)
+        fig.savefig(p, dpi=90, metadata=_PNG_META)
         plt.close(fig)
         out.append(p)
 
@@ -1035,10 +1042,11 @@ def write_plots(res: BenchmarkResult, img_dir: Path) -> list[Path]:
         for ax in axs:
             ax.set_xlabel("initial error [deg] (no rate error; unsettled runs omitted)")
             ax.grid(alpha=0.3)
-        axs[0].legend(fontsize=6)
+        if axs[0].get_legend_handles_labels()[0]:
+            axs[0].legend(fontsize=6)
         fig.tight_layout()
         p = img_dir / "compare_vs_angle.png"
-        fig.savefig(p, dpi=90)
+        fig.savefig(p, dpi=90, metadata=_PNG_META)
         plt.close(fig)
         out.append(p)
 
@@ -1054,20 +1062,46 @@ def write_plots(res: BenchmarkResult, img_dir: Path) -> list[Path]:
             [Case("limits", 90.0, limits=True), Case("limits", 170.0, limits=True)],
         ),
     ):
-        if not _group_cases(res, group):
+        pairs = _panels(res, [(c, "bandwidth") for c in picks2 + _group_cases(res, group)], 2)
+        if not pairs:
             continue
-        fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
-        for ax, case in zip(axs, picks2, strict=True):
+        fig, axs = plt.subplots(1, len(pairs), figsize=(10, 3.8), squeeze=False)
+        for ax, (case, _m) in zip(axs[0], pairs, strict=True):
             traces(ax, case, "bandwidth", case.label, _laws_in(res, group))
             if group == "sensors":
                 ax.set_yscale("log")
-        axs[0].legend(fontsize=8)
+        axs[0, 0].legend(fontsize=8)
         fig.tight_layout()
         p = img_dir / name
-        fig.savefig(p, dpi=90)
+        fig.savefig(p, dpi=90, metadata=_PNG_META)
         plt.close(fig)
         out.append(p)
     return out
+
+
+#: the PNG metadata that marks a figure as manipquat's (``cli._files.is_ours``)
+_PNG_META = {"Software": "manipquat compare"}
+
+
+def _panels(
+    res: BenchmarkResult, candidates: Sequence[tuple[Case, str]], n: int
+) -> list[tuple[Case, str]]:
+    """The first ``n`` distinct (case, matching) of ``candidates`` that have runs in ``res``.
+
+    The full benchmark has every preferred panel; a reduced set (``--quick``) fills the figure
+    with the cases it has instead of leaving panels empty.
+    """
+    have = {(r.case, r.matching) for r in res.runs}
+    out: list[tuple[Case, str]] = []
+    for pick in candidates:
+        if pick in have and pick not in out:
+            out.append(pick)
+    return out[:n]
+
+
+def _grid(n: int) -> tuple[int, int]:
+    """Rows and columns of a figure of ``n`` panels (one row of up to 3, or 2 x 2)."""
+    return (1, n) if n <= 3 else (2, 2)
 
 
 def update_markdown(path: Path, generated: str) -> None:
@@ -1111,6 +1145,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     fresh folder whose path is printed; nothing is written into the current folder unasked.
     Regenerating the documentation's report is the explicit ``--markdown docs/comparison.md``
     (it replaces the generated section of that file and the plots in ``docs/img/``).
+    Outputs follow the command line's rules (:mod:`manipquat.cli._files`), all checked before
+    any run: an existing file that manipquat did not write is replaced only with ``--force``.
 
     Args:
         argv: arguments (default ``sys.argv[1:]``); see ``--help``.
@@ -1118,16 +1154,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns:
         Exit code (0 on success, 2 on bad options).
     """
-    ap = argparse.ArgumentParser(
+    from ._args import Parser, count, number
+    from ._files import in_fresh
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    for i, arg in enumerate(args):  # the full-pose comparison has its own module
+        if arg == "--task=pose" or (arg == "--task" and args[i + 1 : i + 2] == ["pose"]):
+            from .compare_pose import main as pose_main
+
+            return pose_main(args[:i] + args[i + (1 if "=" in arg else 2) :])
+    ap = Parser(
         prog="manipquat compare",
         description="Benchmark Chelnokov's law against quaternion feedback, geometric SO(3) "
         "and log-PD in one fair harness; print the tables and write a report with plots.",
     )
+    ap.add_argument(
+        "--task",
+        default="orientation",
+        choices=["orientation", "pose"],
+        help="orientation (default), or pose: the full-pose laws (see --task pose --help)",
+    )
     ap.add_argument("--quick", action="store_true", help="reduced case set (about 20 s)")
     ap.add_argument("--laws", default=",".join(LAWS), help="comma-separated law names")
-    ap.add_argument("--omega-n", type=float, default=2.0, help="small-signal ω_n [rad/s]")
-    ap.add_argument("--zeta", type=float, default=0.5, help="small-signal ζ")
-    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--omega-n", type=number(0.0), default=2.0, help="small-signal ω_n [rad/s]")
+    ap.add_argument("--zeta", type=number(0.0), default=0.5, help="small-signal ζ")
+    ap.add_argument("--jobs", type=count(1), default=2, help="worker processes")
+    ap.add_argument(
+        "--dynamics",
+        default="kinematic",
+        choices=["kinematic", "pinocchio", "mujoco"],
+        help="how the wrist moves: q̈ realized exactly (default), or the computed torque into "
+        "Pinocchio's dynamics or MuJoCo",
+    )
     ap.add_argument(
         "--out",
         default=None,
@@ -1143,64 +1201,101 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--json", default=None, help="also write all metrics to this JSON file")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--no-write", action="store_true", help="print the tables, write nothing")
-    a = ap.parse_args(argv)
+    ap.add_argument("--force", action="store_true", help="replace files not written by manipquat")
+    a = ap.parse_args(args)  # a bad option: one line and SystemExit(2) (cli._args.Parser)
     laws = tuple(x.strip() for x in a.laws.split(",") if x.strip())
+    cases = CASES_QUICK if a.quick else CASES_FULL
     try:
         for law in laws:
             _check_law(law)
         if "chelnokov" not in laws:
             raise ConfigError("--laws must include 'chelnokov' (the reference of the matching)")
-        if not (a.omega_n > 0 and a.zeta > 0 and a.jobs >= 1):
-            raise ConfigError(
-                f"--omega-n and --zeta must be > 0 and --jobs >= 1, got "
-                f"{a.omega_n}, {a.zeta}, {a.jobs}"
-            )
-        if a.out is not None and a.markdown is not None:
-            raise ConfigError("give --out DIR or --markdown FILE, not both")
-        md = None if a.no_write else _report_path(a.out, a.markdown)
+        outputs = _outputs(a, cases)
     except ConfigError as exc:
         print(f"manipquat compare: error: {exc}", file=sys.stderr)
         return 2
-    cfg = HarnessConfig(omega_n=a.omega_n, zeta=a.zeta)
-    cases = CASES_QUICK if a.quick else CASES_FULL
+    cfg = HarnessConfig(omega_n=a.omega_n, zeta=a.zeta, dynamics=a.dynamics)
 
     def prog(done: int, total: int) -> None:
         if done == total or done % 20 == 0:
             print(f"  {done}/{total} runs", file=sys.stderr, flush=True)
 
-    res = benchmark(cases, laws, cfg, jobs=a.jobs, progress=prog)
-    base = md.parent if md is not None else Path.cwd()
-    img_dir = Path(a.img_dir) if a.img_dir else base / "img"
-    text = render_markdown(res, img_rel=_relpath(img_dir, base))
-    print(text)
-    if md is None:
+    def work() -> int:
+        res = benchmark(cases, laws, cfg, jobs=a.jobs, progress=prog)
+        md = outputs.report
+        base = md.parent if md is not None else Path.cwd()
+        text = render_markdown(res, img_rel=_relpath(outputs.img_dir or base / "img", base))
+        print(text)
+        if md is None:
+            return 0
+        if outputs.img_dir is not None:
+            write_plots(res, outputs.img_dir)
+        if outputs.replace_report:
+            md.write_text("# Comparison\n\n" + text, encoding="utf-8")
+        else:
+            update_markdown(md, text)
+        if outputs.json is not None:
+            from ._files import JSON_MARK
+
+            data = {JSON_MARK: "manipquat compare", **summary_json(res)}
+            outputs.json.write_text(json.dumps(data, indent=1), encoding="utf-8")
+        print(f"wrote {md} ({len(res.runs)} runs in {res.elapsed_s:.0f} s)")
         return 0
-    if not a.no_plots:
-        write_plots(res, img_dir)
-    update_markdown(md, text)
-    if a.json:
-        Path(a.json).write_text(json.dumps(summary_json(res), indent=1), encoding="utf-8")
-    print(f"wrote {md} ({len(res.runs)} runs in {res.elapsed_s:.0f} s)")
-    return 0
+
+    return in_fresh(outputs.fresh, work)
 
 
-def _report_path(out: str | None, markdown: str | None) -> Path:
-    """Where the report goes (checked before any run): --markdown, --out, or a fresh folder."""
-    if markdown is not None:
-        md = Path(markdown)
-        if md.is_dir():
-            raise ConfigError(f"--markdown {markdown!r} is a folder; give the report file")
+@dataclass(frozen=True)
+class _Outputs:
+    """The checked outputs of ``manipquat compare`` (None: not written)."""
+
+    report: Path | None
+    fresh: Path | None  # the fresh folder made for the report, if any
+    img_dir: Path | None
+    json: Path | None
+    replace_report: bool  # a forced --out report that manipquat did not write is replaced
+
+
+def plot_names(cases: Iterable[Case]) -> list[str]:
+    """The PNG files :func:`write_plots` draws for a case set (in ``img/``)."""
+    groups = {c.group for c in cases}
+    names = ["compare_angles.png", "compare_vs_angle.png"] if "angles" in groups else []
+    return names + [f"compare_{g}.png" for g in ("sensors", "limits") if g in groups]
+
+
+def _outputs(a: argparse.Namespace, cases: Sequence[Case]) -> _Outputs:
+    """Check every output of the command line before any run (the rules of ``cli._files``)."""
+    from ._files import check_output, is_ours, report_file
+
+    if a.out is not None and a.markdown is not None:
+        raise ConfigError("give --out DIR or --markdown FILE, not both")
+    if a.no_write:
+        if a.out is not None or a.markdown is not None or a.json is not None:
+            raise ConfigError(
+                "--no-write writes nothing: give it without --out, --markdown and --json"
+            )
+        return _Outputs(None, None, None, None, False)
+    js = None if a.json is None else check_output(a.json, option="--json", force=a.force)
+    fresh = None
+    if a.markdown is not None:
+        md = Path(a.markdown)
         if not md.parent.is_dir():
-            raise ConfigError(f"--markdown {markdown!r}: its folder does not exist")
-        return md
-    if out is not None:
-        folder = Path(out)
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ConfigError(f"--out {out!r}: cannot create the folder ({exc.strerror})") from None
-        return folder / "comparison.md"
-    return Path(tempfile.mkdtemp(prefix="manipquat-compare-")) / "comparison.md"
+            raise ConfigError(f"--markdown {a.markdown!r}: its folder does not exist")
+        md = check_output(md, option="--markdown", force=a.force)
+    else:
+        md, fresh = report_file(a.out, "comparison.md", prefix="manipquat-compare-",
+                                force=a.force)  # fmt: skip
+    if js is not None and js.resolve() == md.resolve():
+        raise ConfigError(f"--json {a.json!r} is the report itself; give another file")
+    replace = a.markdown is None and md.is_file() and not is_ours(md)
+    img_dir = None
+    if not a.no_plots:
+        img_dir = Path(a.img_dir) if a.img_dir else md.parent / "img"
+        if img_dir.exists() and not img_dir.is_dir():
+            raise ConfigError(f"--img-dir {str(img_dir)!r} is a file; give a folder")
+        for name in plot_names(cases):
+            check_output(img_dir / name, option="plot", force=a.force)
+    return _Outputs(md, fresh, img_dir, js, replace)
 
 
 def _relpath(p: Path, base: Path) -> str:

@@ -20,6 +20,7 @@ from ..control.controller import OrientationController
 from ..exceptions import ConfigError
 from ..programs.motions import PlaneEulerTurn, ProgramMotion, precessing_spin
 from ..sim.simulate import RigidBody, SimResult, simulate
+from ..viz.plots import angle_settling_time
 
 __all__ = [
     "PROGRAMS",
@@ -28,6 +29,7 @@ __all__ = [
     "DemoSummary",
     "build_scenario",
     "check_wrist",
+    "engine_for",
     "format_check",
     "format_summary",
     "plant_limits",
@@ -89,8 +91,11 @@ def build_scenario(
     l: float | None = None,
     error_deg: float = 35.0,
     sensor: str = "state",
+    plant: Any = None,
 ) -> tuple[Any, OrientationController, np.ndarray, np.ndarray]:
     """(plant, controller, q0, dq0) of a demo scenario.
+
+    ``plant`` reuses a plant already built for ``robot`` (loading a robot takes time).
 
     With ``sensor="gyro"`` the controller runs in ``mode="strapdown"`` (it
     integrates λ⁺ by (3.1) from the body gyro; body frame only).
@@ -114,7 +119,8 @@ def build_scenario(
         )
     kk = 4.0 if k is None else k
     ll = 8.0 if l is None else l
-    plant = _make_plant(robot)
+    if plant is None:
+        plant = _make_plant(robot)
     if robot == "rigid-body":
         q0 = quat.from_axis_angle([0.3, -0.2, 1.0], 0.7)
         dq0 = np.zeros(3)
@@ -149,39 +155,48 @@ class DemoSummary:
     """The figures ``manipquat demo`` prints."""
 
     settling_predicted: float
+    """[s]; NaN when the closed form's error angle is not settled at the end of the run"""
     settling_measured: float
+    """[s]; NaN when the error angle is not settled at the end of the run"""
     max_deviation: float
     peak_ddq: float
+    """largest norm of q̈ over the run (the Euclidean norm over the joints) [rad/s²]"""
     peak_eps: float
+    """largest norm of ε over the run [rad/s²]"""
     final_error_deg: float
     min_singularity: float
 
 
-def _settling(t: np.ndarray, angle: np.ndarray, tol: float = 0.02) -> float:
-    """Last time the error angle exceeds ``tol`` × its initial value [s]."""
-    thr = tol * angle[0]
-    above = np.nonzero(angle > thr)[0]
-    if above.size == 0:
-        return 0.0
-    i = int(above[-1])
-    return float(t[min(i + 1, len(t) - 1)] - t[0])
-
-
 def summarize(run: SimResult) -> DemoSummary:
-    """Settling time (2 % of the initial error angle) predicted vs measured, and peaks."""
+    """Settling time (2 % of the initial error angle) predicted vs measured, and peaks.
+
+    A settling time is NaN when the angle is still outside the 2 % band at the end of the run
+    (it has not settled within the run).
+
+    Both peaks are the largest Euclidean norm over the run: |q̈| over the joints (for a rigid
+    body its angular acceleration ω_X', whose norm is |ε|), and |ε|.
+    """
     pred = run.predicted_error()
     ang_pred = quat.angle(pred)
     ang = quat.angle(run.error)
     sing = run.singularity[np.isfinite(run.singularity)]
     return DemoSummary(
-        settling_predicted=_settling(run.t, ang_pred),
-        settling_measured=_settling(run.t, ang),
+        settling_predicted=_settled_within(run.t, ang_pred),
+        settling_measured=_settled_within(run.t, ang),
         max_deviation=run.deviation(),
-        peak_ddq=float(np.max(np.abs(run.ddq))),
+        peak_ddq=float(np.max(np.linalg.norm(run.ddq, axis=1))),
         peak_eps=float(np.max(np.linalg.norm(run.eps, axis=1))),
         final_error_deg=float(np.rad2deg(ang[-1])),
         min_singularity=float(sing.min()) if sing.size else math.nan,
     )
+
+
+def _settled_within(t: Any, ang: Any, tol: float = 0.02) -> float:
+    """:func:`angle_settling_time`, or NaN when the last angle is still outside the band."""
+    ang = np.asarray(ang, dtype=float)
+    if ang[-1] > tol * ang[0]:
+        return math.nan
+    return angle_settling_time(t, ang, tol)
 
 
 def run_demo(
@@ -195,11 +210,16 @@ def run_demo(
     dt: float = 1e-3,
     progress: Callable[[float], None] | None = None,
     error_deg: float = 35.0,
-    mode: str = "continuous",
+    mode: str = "sampled",
     control_dt: float | None = None,
     sensor: str = "state",
+    engine: str = "auto",
+    plant: Any = None,
+    dynamics: str | None = None,
 ) -> tuple[SimResult, DemoSummary, Any]:
     """Run a demo scenario; returns (run, summary, plant).
+
+    The default is what ``manipquat demo`` runs: the sampled 1 kHz loop on the fused engine.
 
     ``run.meta`` also holds ``robot`` (the demo name), ``program`` and ``limits``
     (:func:`plant_limits`), so a saved run can be plotted with its limits.
@@ -207,20 +227,31 @@ def run_demo(
     Args:
         robot: a key of :data:`ROBOTS`.
         program: a key of :data:`PROGRAMS`.
-        frame: ``"body"`` (law (2.6), μ linear) or ``"inertial"`` (law (2.7), μ* linear).
+        frame: ``"body"`` (law (2.14), μ linear) or ``"inertial"`` (law (2.15), μ* linear).
         k: gain k [1/s] (default 4).
         l: gain l [1/s²] (default 8).
         duration: simulated time [s].
         dt: integration step [s].
         progress: callback receiving the fraction done in [0, 1].
         error_deg: initial orientation error [deg].
-        mode: ``"continuous"`` or ``"sampled"`` (see :func:`manipquat.simulate`).
-        control_dt: controller period in sampled mode [s].
+        mode: ``"sampled"`` (a real loop: the controller every ``control_dt``, its command
+            held) or ``"continuous"`` (the law inside every RK4 stage: the loop the paper
+            analyses, which follows the closed form to the integrator's accuracy); see
+            :func:`manipquat.simulate`.
+        control_dt: controller period in sampled mode [s] (default ``dt``).
         sensor: ``"state"`` or ``"gyro"``.
+        engine: ``"auto"`` (:func:`engine_for`), ``"fast"`` or ``"reference"``.
+        plant: a plant already built for ``robot``, to reuse.
+        dynamics: how the arm moves: ``"kinematic"`` or None (q̈ realized exactly),
+            ``"pinocchio"`` (the computed torque into Pinocchio's dynamics) or ``"mujoco"``
+            (the torque into MuJoCo); see :func:`manipquat.simulate`'s ``plant``.
     """
     plant, ctrl, q0, dq0 = build_scenario(
-        robot, program, frame=frame, k=k, l=l, error_deg=error_deg, sensor=sensor
+        robot, program, frame=frame, k=k, l=l, error_deg=error_deg, sensor=sensor, plant=plant
     )
+    torque = dynamics not in (None, "kinematic")
+    if engine == "auto":
+        engine = "reference" if torque else engine_for(mode, sensor, control_dt, dt)
     run = simulate(
         plant,
         ctrl,
@@ -232,13 +263,30 @@ def run_demo(
         control_dt=control_dt,
         sensor=sensor,  # type: ignore[arg-type]
         progress=progress,
+        engine=engine,  # type: ignore[arg-type]
+        plant=dynamics if torque else None,
     )
     meta = dict(run.meta)
     meta.update(
-        robot=robot, program=program, error_deg=float(error_deg), limits=plant_limits(plant)
+        robot=robot,
+        program=program,
+        error_deg=float(error_deg),
+        limits=plant_limits(plant),
+        engine=engine,
     )
     run = replace(run, meta=meta)
     return run, summarize(run), plant
+
+
+def engine_for(mode: str, sensor: str, control_dt: float | None, dt: float) -> str:
+    """The engine of a run: ``"fast"`` (the fused loop) where it applies, else ``"reference"``.
+
+    The fused engine runs the sampled loop with the state sensor at the controller rate
+    (``control_dt`` = ``dt``); it gives the reference's numbers (tests, 1e-12 away from
+    joint limits) many times faster.
+    """
+    same_rate = control_dt is None or abs(float(control_dt) - float(dt)) <= 1e-12 * float(dt)
+    return "fast" if mode == "sampled" and sensor == "state" and same_rate else "reference"
 
 
 def plant_limits(plant: Any) -> dict[str, list[float]]:
@@ -364,28 +412,51 @@ def format_check(rows: list[CheckRow], samples: int) -> str:
     return "\n".join(out)
 
 
-def format_summary(robot: str, run: SimResult, s: DemoSummary) -> str:
-    """The short table printed by ``manipquat demo``."""
+def format_summary(
+    robot: str, run: SimResult, s: DemoSummary, *, title: str = "manipquat demo"
+) -> str:
+    """The short table printed by ``manipquat demo`` (``title`` starts its first line)."""
     m = run.meta
-    ddq_unit = "rad/s²" if robot != "rigid-body" else "rad/s² (|ε|)"
+    rigid = robot == "rigid-body"
     # the settling rows are for the error angle (2 % of its initial value), not the
     # |μ − 1| criterion of manipquat.settling_time
     W = 64
     ts_pred = "error-angle settling time (2 %), predicted by the closed form [s]"
     ts_meas = "error-angle settling time (2 %), measured [s]"
+    if m.get("mode") == "sampled":
+        cdt = float(m.get("control_dt") or m["dt"])
+        loop = f"sampled at {1.0 / cdt:g} Hz, command held"
+        dev = "max |error − closed form of (2.2)/(2.3)| (hold: O(control period))"
+    else:
+        loop = "continuous loop (law inside each RK4 stage)"
+        dev = "max |error − closed form of (2.2)/(2.3)|"
+    ddq = (
+        "peak |ω_X'|, the body's angular acceleration [rad/s²]"
+        if rigid
+        else "peak |q̈|, norm over the joints [rad/s²]"
+    )
+    settle = (_seconds(s.settling_predicted, run), _seconds(s.settling_measured, run))
+    V = max(14, *(len(x) + 2 for x in settle))  # the value column: "not settled within ..."
     rows = [
-        f"manipquat demo: {robot}, {m['frame']} law, k = {m['k']}, l = {m['l']}, "
-        f"{run.t[-1] - run.t[0]:.1f} s at dt = {m['dt'] * 1e3:g} ms",
+        f"{title}: {robot}, {m['frame']} law, k = {m['k']}, l = {m['l']}, "
+        f"{run.t[-1] - run.t[0]:.1f} s at dt = {m['dt'] * 1e3:g} ms, {loop}",
         "",
-        f"  {'quantity':<{W}}{'value':>14}",
-        f"  {'-' * (W + 14)}",
-        f"  {ts_pred:<{W}}{s.settling_predicted:>14.3f}",
-        f"  {ts_meas:<{W}}{s.settling_measured:>14.3f}",
-        f"  {'max |error − closed form of (2.2)/(2.3)|':<{W}}{s.max_deviation:>14.2e}",
-        f"  {'peak |q̈| [' + ddq_unit + ']':<{W}}{s.peak_ddq:>14.3f}",
-        f"  {'peak |ε| [rad/s²]':<{W}}{s.peak_eps:>14.3f}",
-        f"  {'final orientation error [deg]':<{W}}{s.final_error_deg:>14.2e}",
+        f"  {'quantity':<{W}}{'value':>{V}}",
+        f"  {'-' * (W + V)}",
+        f"  {ts_pred:<{W}}{settle[0]:>{V}}",
+        f"  {ts_meas:<{W}}{settle[1]:>{V}}",
+        f"  {dev:<{W}}{s.max_deviation:>{V}.2e}",
+        f"  {ddq:<{W}}{s.peak_ddq:>{V}.3f}",
+        f"  {'peak |ε|, the commanded angular acceleration [rad/s²]':<{W}}{s.peak_eps:>{V}.3f}",
+        f"  {'final orientation error [deg]':<{W}}{s.final_error_deg:>{V}.2e}",
     ]
     if math.isfinite(s.min_singularity):
-        rows.append(f"  {'min singularity measure σ_min(J)':<{W}}{s.min_singularity:>14.3f}")
+        rows.append(f"  {'min singularity measure σ_min(J)':<{W}}{s.min_singularity:>{V}.3f}")
     return "\n".join(rows)
+
+
+def _seconds(ts: float, run: SimResult) -> str:
+    """A settling time for the table, or that it has not settled within the run."""
+    if math.isfinite(ts):
+        return f"{ts:.3f}"
+    return f"not settled within {float(run.t[-1] - run.t[0]):g} s"

@@ -13,20 +13,26 @@ The study is cut into chunks of ``chunk_size`` cases. :func:`run_chunk` is a
 plain function of (spec, chunk id) -> results, with no global state, so the
 chunks can run anywhere: in this process (:func:`run_study`), or on an
 existing Dask cluster (``scheduler="tcp://host:8786"``, needs the optional
-``dask[distributed]``). The results are keyed by chunk id, and each chunk is
+``dask[distributed]``; the address is probed first, so a wrong one fails within
+``connect_timeout``). The results are keyed by chunk id, and each chunk is
 taken exactly once, whatever retries the scheduler makes; local and
-distributed runs give identical tables.
+distributed runs give identical tables. The command ``manipquat study`` is
+:mod:`manipquat.cli.study`.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import itertools
+import json
 import logging
 import math
+import socket
+import struct
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,10 +48,9 @@ __all__ = [
     "COLUMNS",
     "StudyResult",
     "StudySpec",
-    "add_arguments",
-    "main",
+    "parse_scheduler_address",
+    "probe_scheduler",
     "run_chunk",
-    "run_from_args",
     "run_study",
 ]
 
@@ -65,6 +70,15 @@ COLUMNS = (
     "final_error",
 )
 """Columns of the results table (one row per case)."""
+
+MAX_STEPS = 10_000_000
+"""The most RK4 steps (duration / dt) a study case may take."""
+
+CONNECT_TIMEOUT = 5.0
+"""Default time [s] to reach a Dask scheduler and get its greeting."""
+
+WORKER_TIMEOUT = 30.0
+"""Default time [s] to wait, once connected, for a first worker to join the scheduler."""
 
 
 @dataclass(frozen=True)
@@ -108,20 +122,35 @@ class StudySpec:
             if not vals:
                 raise ConfigError(f"StudySpec.{name}: expected at least one value")
             object.__setattr__(self, name, vals)
-        if min(self.k) <= 0 or min(self.l) <= 0:
-            raise ConfigError(f"StudySpec: gains must be > 0, got k={self.k}, l={self.l}")
+        for name in ("k", "l"):
+            vals = getattr(self, name)
+            if not all(math.isfinite(x) and x > 0 for x in vals):
+                raise ConfigError(f"StudySpec.{name}: gains must be finite and > 0, got {vals}")
         if not all(math.isfinite(a) and a >= 0 for a in self.error_angles):
             raise ConfigError(
                 f"StudySpec.error_angles: expected values >= 0, got {self.error_angles}"
             )
         if self.chunk_size < 1:
             raise ConfigError(f"StudySpec.chunk_size: expected >= 1, got {self.chunk_size}")
-        if not (self.dt > 0 and self.duration >= self.dt):
+        if not (
+            math.isfinite(self.dt) and math.isfinite(self.duration) and 0 < self.dt <= self.duration
+        ):
             raise ConfigError(f"StudySpec: need 0 < dt <= duration, got {self.dt}, {self.duration}")
-        if self.turn_duration <= 0:
+        if self.duration / self.dt > MAX_STEPS:
+            raise ConfigError(
+                f"StudySpec: duration / dt = {self.duration / self.dt:.3g} steps, more than "
+                f"{MAX_STEPS:.0e}: shorten the duration or take a larger dt"
+            )
+        if not (math.isfinite(self.turn_duration) and self.turn_duration > 0):
             raise ConfigError(f"StudySpec.turn_duration: expected > 0, got {self.turn_duration}")
-        if self.gyro_bias < 0 or self.misalignment < 0:
-            raise ConfigError("StudySpec: gyro_bias and misalignment must be >= 0")
+        if not math.isfinite(self.turn_angle):
+            raise ConfigError(
+                f"StudySpec.turn_angle: expected a finite angle, got {self.turn_angle}"
+            )
+        for name in ("gyro_bias", "misalignment", "settle_tol"):
+            x = getattr(self, name)
+            if not (math.isfinite(x) and x >= 0):
+                raise ConfigError(f"StudySpec.{name}: expected a finite value >= 0, got {x}")
 
     @property
     def n_cases(self) -> int:
@@ -299,7 +328,7 @@ class StudyResult:
         fig.colorbar(im, ax=ax)
         fig.tight_layout()
         p = Path(path)
-        fig.savefig(p, dpi=120)
+        fig.savefig(p, dpi=120, metadata={"Software": "manipquat"})
         plt.close(fig)
         return p
 
@@ -319,6 +348,10 @@ class _Bar:
         f = self.done / max(self.total, 1)
         bar = "#" * int(30 * f)
         el = time.perf_counter() - self.t0
+        if not sys.stderr.isatty():  # no terminal: one line at the end, no carriage returns
+            if self.done >= self.total:
+                sys.stderr.write(f"{self.label}: {self.total} chunks in {el:.1f} s\n")
+            return
         sys.stderr.write(f"\r{self.label} [{bar:<30}] {self.done}/{self.total} chunks {el:6.1f} s")
         if self.done >= self.total:
             sys.stderr.write("\n")
@@ -335,12 +368,165 @@ def _assemble(spec: StudySpec, parts: dict[int, dict[str, Any]]) -> dict[str, li
     return cols
 
 
+def _chunk_key(spec_d: dict[str, Any], cid: int) -> str:
+    """The Dask key of a chunk: from the study's content, the same in every client."""
+    digest = hashlib.sha256(json.dumps(spec_d, sort_keys=True).encode()).hexdigest()[:20]
+    return f"manipquat-chunk-{digest}-{cid}"
+
+
+def parse_scheduler_address(address: str) -> tuple[str, str, int]:
+    """``(address, host, port)`` of a Dask scheduler address ``tcp://host:port``.
+
+    ``host:port`` means ``tcp://host:port``; an IPv6 host is written in brackets.
+
+    Raises:
+        ConfigError: a malformed address, or another protocol than ``tcp://`` (a ``tls://``
+            scheduler needs its certificates: pass a ``distributed.Client`` built with them).
+    """
+    text = str(address).strip()
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    if scheme == "tls":
+        raise ConfigError(
+            f"scheduler {text!r}: a tls:// scheduler needs certificates, which an address "
+            "alone cannot carry; connect a distributed.Client with its Security and pass the "
+            "client to run_study, or use a tcp:// address"
+        )
+    if scheme != "tcp":
+        raise ConfigError(f"scheduler {text!r}: expected tcp://HOST:PORT, got protocol {scheme!r}")
+    host, colon, port_s = rest.rpartition(":")
+    if host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+    if not colon or not host or "/" in rest or not port_s.isdigit() or not 0 < int(port_s) < 65536:
+        raise ConfigError(f"scheduler {text!r}: expected tcp://HOST:PORT (port 1-65535)")
+    return f"tcp://{rest}", host, int(port_s)
+
+
+def probe_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> str:
+    """Check that a Dask scheduler answers at ``address`` within ``timeout`` [s].
+
+    A Dask scheduler greets every new connection with a handshake message (an 8-byte
+    length, then the message). The probe connects, waits at most ``timeout`` for those
+    8 bytes without sending anything, and checks that the length is that of a handshake.
+    So a refused port, a service that accepts and never answers, and a service of another
+    kind (an HTTP server waits for a request, or answers it in text) each give a clear error
+    in about ``timeout``, where dask's own client may wait for minutes or, reading text as a
+    length, try to allocate exabytes.
+
+    Returns:
+        The address in ``tcp://host:port`` form.
+
+    Raises:
+        ConfigError: the address is malformed, or no Dask scheduler answers there in time.
+    """
+    addr, host, port = parse_scheduler_address(address)
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise ConfigError(f"connect timeout: expected a time > 0 [s], got {timeout}")
+    where = f"no Dask scheduler at {addr}"
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except TimeoutError:
+        raise ConfigError(f"{where}: no connection within {timeout:g} s") from None
+    except OSError as exc:
+        raise ConfigError(f"{where}: {exc.strerror or exc}") from None
+    try:
+        sock.settimeout(timeout)
+        head = b""
+        deadline = time.monotonic() + timeout
+        while len(head) < 8:
+            sock.settimeout(max(deadline - time.monotonic(), 1e-3))
+            part = sock.recv(8 - len(head))
+            if not part:
+                raise ConfigError(f"{where}: the service there closed the connection")
+            head += part
+    except TimeoutError:
+        raise ConfigError(
+            f"{where}: the service there accepts connections but sent no Dask greeting "
+            f"within {timeout:g} s"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(f"{where}: {exc.strerror or exc}") from None
+    finally:
+        sock.close()
+    (size,) = struct.unpack("<Q", head)
+    if not 0 < size < _MAX_GREETING:
+        raise ConfigError(
+            f"{where}: the service there does not speak Dask's protocol (it sent {head!r})"
+        )
+    return addr
+
+
+_MAX_GREETING = 1 << 20  # [bytes]: a handshake message is a few hundred bytes
+
+
+def _run_distributed(
+    spec: StudySpec,
+    ids: list[int],
+    scheduler: Any,
+    take: Callable[[dict[str, Any]], None],
+    connect_timeout: float,
+    worker_timeout: float = WORKER_TIMEOUT,
+) -> str:
+    """Run the chunks ``ids`` on a Dask cluster; returns the scheduler's address."""
+    try:
+        import dask
+        from distributed import Client, KilledWorker, as_completed
+    except ImportError as exc:
+        raise ConfigError(
+            "a distributed study needs dask: pip install 'dask[distributed]'"
+        ) from exc
+    own = not isinstance(scheduler, Client)
+    if own:
+        addr = probe_scheduler(scheduler, connect_timeout)
+        timeouts = {"distributed.comm.timeouts.connect": f"{connect_timeout}s"}
+        try:
+            with dask.config.set(timeouts):
+                client: Any = Client(addr, timeout=connect_timeout)
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"cannot connect to the Dask scheduler at {addr}: {exc}") from None
+    else:
+        client = scheduler
+    engine = str(getattr(client.scheduler, "address", "dask"))
+    try:
+        try:
+            client.wait_for_workers(1, timeout=worker_timeout)
+        except TimeoutError:
+            raise ConfigError(
+                f"study: no worker joined the Dask scheduler at {engine} within "
+                f"{worker_timeout:g} s; start one ('dask worker {engine}') or wait longer "
+                "(worker_timeout, --worker-timeout)"
+            ) from None
+        spec_d = spec.to_dict()
+        futs = [
+            client.submit(
+                run_chunk, spec_d, cid, key=_chunk_key(spec_d, cid), retries=3, pure=False
+            )
+            for cid in ids
+        ]
+        for fut in as_completed(futs):
+            try:
+                res = fut.result()
+            except KilledWorker as exc:
+                raise ConfigError(
+                    f"study: a chunk was lost with every worker that ran it ({exc}); the "
+                    "workers may lack memory, or be stopped from outside: check their logs"
+                ) from None
+            take(res)
+    finally:
+        if own:
+            client.close()
+    return engine
+
+
 def run_study(
     spec: StudySpec,
     *,
     scheduler: str | Any = None,
     progress: bool | Callable[[int, int], None] = False,
     chunks: Iterable[int] | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT,
+    worker_timeout: float = WORKER_TIMEOUT,
 ) -> StudyResult:
     """Run a study locally, or on a Dask cluster.
 
@@ -350,12 +536,18 @@ def run_study(
             or a ``distributed.Client``.
         progress: True for a text bar on stderr, or a callback (done, total).
         chunks: run only these chunk ids (default all).
+        connect_timeout: time [s] to reach the scheduler at an address and receive its
+            greeting (see :func:`probe_scheduler`).
+        worker_timeout: time [s] to wait, once connected, for a first worker to join.
 
     Returns:
         :class:`StudyResult` (ordered by case).
 
     Raises:
-        ConfigError: dask is needed but not installed, or a chunk did not come back.
+        ConfigError: dask is needed but not installed, the address is malformed or no Dask
+            scheduler answers there in time, no worker joined in ``worker_timeout``, a chunk
+            was lost with the workers that ran it
+            (dask's ``KilledWorker``), or a chunk did not come back.
     """
     ids = list(range(spec.n_chunks)) if chunks is None else sorted(set(chunks))
     cb = progress if callable(progress) else None
@@ -379,33 +571,7 @@ def run_study(
         for cid in ids:
             take(run_chunk(spec, cid))
     else:
-        try:
-            from distributed import Client, as_completed
-        except ImportError as exc:
-            raise ConfigError(
-                "a distributed study needs dask: pip install 'dask[distributed]'"
-            ) from exc
-        own = not isinstance(scheduler, Client)
-        client: Any = Client(scheduler) if own else scheduler
-        engine = str(getattr(client.scheduler, "address", "dask"))
-        try:
-            spec_d = spec.to_dict()
-            futs = [
-                client.submit(
-                    run_chunk,
-                    spec_d,
-                    cid,
-                    key=f"manipquat-chunk-{cid}-{id(spec)}",
-                    retries=3,
-                    pure=False,
-                )
-                for cid in ids
-            ]
-            for fut in as_completed(futs):
-                take(fut.result())
-        finally:
-            if own:
-                client.close()
+        engine = _run_distributed(spec, ids, scheduler, take, connect_timeout, worker_timeout)
     missing = [c for c in ids if c not in parts]
     if missing:
         raise ConfigError(f"study: chunks {missing} did not return")
@@ -419,95 +585,3 @@ def run_study(
             for c in COLUMNS:
                 cols[c].extend([cid] * n if c == "chunk" else parts[cid][c])
     return StudyResult(spec, cols, taken, time.perf_counter() - t0, engine)
-
-
-# ---------------------------------------------------------------------------
-# Command line (wired as ``manipquat study`` by manipquat.cli)
-# ---------------------------------------------------------------------------
-
-
-def _floats(s: str) -> tuple[float, ...]:
-    return tuple(float(x) for x in s.split(",") if x.strip())
-
-
-def _ints(s: str) -> tuple[int, ...]:
-    out: list[int] = []
-    for part in s.split(","):
-        part = part.strip()
-        if ":" in part:
-            a, b = part.split(":")
-            out.extend(range(int(a), int(b)))
-        elif part:
-            out.append(int(part))
-    return tuple(out)
-
-
-def add_arguments(parser: Any) -> None:
-    """Add the ``manipquat study`` options to an argparse parser."""
-    d = StudySpec()
-    parser.add_argument("--k", type=_floats, default=d.k, help="k grid, comma separated [1/s]")
-    parser.add_argument("--l", type=_floats, default=d.l, help="l grid, comma separated [1/s²]")
-    parser.add_argument(
-        "--errors", type=_floats, default=d.error_angles, help="initial error angles [rad]"
-    )
-    parser.add_argument("--seeds", type=_ints, default=d.seeds, help="seeds, e.g. 0:8 or 1,2,3")
-    parser.add_argument("--duration", type=float, default=d.duration, help="[s]")
-    parser.add_argument("--dt", type=float, default=d.dt, help="RK4 step [s]")
-    parser.add_argument("--turn-angle", type=float, default=d.turn_angle, help="[rad]")
-    parser.add_argument("--turn-duration", type=float, default=d.turn_duration, help="[s]")
-    parser.add_argument("--gyro-bias", type=float, default=0.002, help="bias std [rad/s]")
-    parser.add_argument("--misalignment", type=float, default=0.001, help="std [rad]")
-    parser.add_argument("--chunk-size", type=int, default=d.chunk_size)
-    parser.add_argument("--scheduler", default=None, help="Dask scheduler ADDRESS")
-    parser.add_argument("--out", default="study.csv", help="results table (.csv or .parquet)")
-    parser.add_argument("--plot", default=None, help="heat map image (e.g. study.png)")
-    parser.add_argument("--no-progress", action="store_true")
-
-
-def run_from_args(ns: Any) -> int:
-    """Run ``manipquat study`` from parsed arguments; returns the exit code."""
-    spec = StudySpec(
-        k=ns.k,
-        l=ns.l,
-        error_angles=ns.errors,
-        seeds=ns.seeds,
-        duration=ns.duration,
-        dt=ns.dt,
-        turn_angle=ns.turn_angle,
-        turn_duration=ns.turn_duration,
-        gyro_bias=ns.gyro_bias,
-        misalignment=ns.misalignment,
-        chunk_size=ns.chunk_size,
-    )
-    res = run_study(spec, scheduler=ns.scheduler, progress=not ns.no_progress)
-    out = Path(ns.out)
-    if out.suffix == ".parquet":
-        res.to_parquet(out)
-    else:
-        res.to_csv(out)
-    print(f"{res.n_rows} cases in {res.elapsed:.2f} s on {res.engine}: {out}")
-    if ns.plot:
-        print(f"plot: {res.plot(ns.plot)}")
-    grid = res.summary()
-    print("median settling time [s] (rows k, columns l):")
-    print("k\\l " + " ".join(f"{x:>7g}" for x in spec.l))
-    for kv, row in zip(spec.k, grid, strict=True):
-        print(f"{kv:<4g}" + " ".join(f"{x:7.3f}" for x in row))
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Stand-alone entry point: ``python -m manipquat.study [options]``."""
-    import argparse
-
-    p = argparse.ArgumentParser(prog="manipquat study", description=__doc__.splitlines()[0])
-    add_arguments(p)
-    try:
-        return run_from_args(p.parse_args(argv))
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

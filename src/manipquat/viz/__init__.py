@@ -50,6 +50,12 @@ __all__ = [
 def legend_text(run: Any) -> str:
     """A two-line caption of a replay (robot, law, gains; what the triads mean)."""
     m = run.meta
+    if m.get("task") == "pose":  # a full-pose run (manipquat.sim.pose)
+        return (
+            f"manipquat: {m.get('robot', m.get('plant', '?'))}, {m.get('frame', '?')} pose law, "
+            f"{float(run.t[-1] - run.t[0]):.1f} s\nsolid triad: the tool · translucent triad: "
+            "the program pose · orange / grey lines: paths of the tool and program origins"
+        )
     return (
         f"manipquat: {m.get('robot', m.get('plant', '?'))}, {m.get('frame', '?')} law, "
         f"k = {m.get('k', '?')}, l = {m.get('l', '?')}, {float(run.t[-1] - run.t[0]):.1f} s\n"

@@ -9,22 +9,47 @@ with two differences that make it play reliably:
 * the commands are decoded synchronously (meshcat's page ``fetch``-es each
   command from a data URL, so the order of completion is not guaranteed) and the
   animation is applied last, after every object it animates exists;
-* the animation is loaded paused and started on the window's ``load`` event, so
-  a mesh-heavy robot does not finish its clip before the page is shown.
+* the animation is loaded paused and started once the page has loaded and the scene
+  is built, so a mesh-heavy robot does not finish its clip before the page is shown;
+* the commands travel as one gzip stream (base64), which the page inflates with the
+  browser's ``DecompressionStream`` (Chrome 80+, Firefox 113+, Safari 16.4+): robot
+  meshes are XML text, and the UR5 replay shrinks from about 11 MB to about 4 MB.
 """
 
 from __future__ import annotations
 
 import base64
+import gzip
 import html as _html
 import os
+import struct
 from pathlib import Path
 from typing import Any
 
 from ..exceptions import ConfigError, VisualizationError
 from .server import _import_meshcat
 
-__all__ = ["OfflineWindow"]
+__all__ = ["OfflineWindow", "pack_commands", "unpack_commands"]
+
+
+def pack_commands(commands: list[bytes]) -> str:
+    """The commands as the page carries them, gzip-compressed and base64-encoded.
+
+    Each command is prefixed by its length (4 bytes, big-endian).
+    """
+    raw = b"".join(struct.pack(">I", len(c)) + c for c in commands)
+    return base64.b64encode(gzip.compress(raw, compresslevel=6, mtime=0)).decode("ascii")
+
+
+def unpack_commands(text: str) -> list[bytes]:
+    """The commands of :func:`pack_commands` (what the page's script decodes)."""
+    raw = gzip.decompress(base64.b64decode(text))
+    out, i = [], 0
+    while i < len(raw):
+        (n,) = struct.unpack_from(">I", raw, i)
+        out.append(raw[i + 4 : i + 4 + n])
+        i += 4 + n
+    return out
 
 
 class OfflineWindow:
@@ -91,7 +116,7 @@ class OfflineWindow:
         js_path = os.path.join(os.path.dirname(meshcat.__file__), "viewer", "dist", "main.min.js")
         with open(js_path, encoding="utf-8") as fh:
             main_js = fh.read()
-        cmds = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in self.commands())
+        blob = pack_commands(self.commands())
         play = "true" if autoplay else "false"
         legend_html = f'<div id="manipquat-legend">{_html.escape(legend)}</div>' if legend else ""
         return f"""<!DOCTYPE html>
@@ -111,25 +136,41 @@ class OfflineWindow:
 <script>
 {main_js}
 </script>
+<script id="manipquat-scene" type="application/octet-stream">
+{blob}
+</script>
 <script>
 var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 (function () {{
-  function bytes(s) {{
-    var b = atob(s), a = new Uint8Array(b.length);
-    for (var i = 0; i < b.length; i++) a[i] = b.charCodeAt(i);
-    return a;
+  var loaded = new Promise(function (resolve) {{
+    if (document.readyState === "complete") resolve();
+    else window.addEventListener("load", resolve);
+  }});
+  if (typeof DecompressionStream === "undefined") {{
+    document.body.insertAdjacentText("afterbegin",
+      "This browser cannot open the replay (it needs DecompressionStream: " +
+      "Chrome 80+, Firefox 113+, Safari 16.4+).");
+    return;
   }}
-  var commands = [
-{cmds}
-  ];
-  for (var i = 0; i < commands.length; i++) viewer.handle_command_bytearray(bytes(commands[i]));
-  window.manipquatLoaded = true;
-  if ({play}) {{
-    window.addEventListener("load", function () {{
+  var b = atob(document.getElementById("manipquat-scene").textContent.trim());
+  var packed = new Uint8Array(b.length);
+  for (var i = 0; i < b.length; i++) packed[i] = b.charCodeAt(i);
+  var stream = new Blob([packed]).stream().pipeThrough(new DecompressionStream("gzip"));
+  new Response(stream).arrayBuffer().then(function (buf) {{
+    var raw = new Uint8Array(buf), view = new DataView(buf), at = 0;
+    while (at < raw.length) {{
+      var n = view.getUint32(at);
+      viewer.handle_command_bytearray(raw.subarray(at + 4, at + 4 + n));
+      at += 4 + n;
+    }}
+    window.manipquatLoaded = true;
+    return loaded;
+  }}).then(function () {{
+    if ({play}) {{
       viewer.animator.reset();
       viewer.animator.play();
-    }});
-  }}
+    }}
+  }});
 }})();
 </script>
 </body>

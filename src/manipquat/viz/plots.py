@@ -1,16 +1,19 @@
 """Figures of a run (matplotlib, the optional extra ``manipquat[plot]``, imported lazily).
 
-:func:`figure` draws five panels from a :class:`~manipquat.SimResult` alone:
+:func:`figure` draws six panels from a :class:`~manipquat.SimResult` alone:
 
-1. the four components of the error quaternion minus one, ``error − (1, 0, 0, 0)``
-   (μ for the body law (2.6), μ* for the inertial law (2.7): the quaternion the
+1. the error angle θ(t) = angle of the error quaternion [deg] on a log scale, against the
+   closed form (dashed), with the 2 % band of its initial value and the settling times
+   (measured, predicted: :func:`angle_settling_time`) marked, as ``manipquat demo`` prints them;
+2. the four components of the error quaternion minus one, ``error − (1, 0, 0, 0)``
+   (μ for the body law (2.14)/(2.6), μ* for the inertial law (2.15)/(2.7): the quaternion the
    law makes linear, ``SimResult.error``), solid, against the closed-form
    solution of (2.2)/(2.3) (``SimResult.predicted_error()``), dashed black;
-2. the tensor |λ|(t) and the scalar ω0(t) of the law's integrated states;
-3. the commanded angular acceleration ε(t) [rad/s²] in the law's frame;
-4. the plant coordinates q(t) (joints [rad]; λ⁺ for a rigid body) with the
+3. the tensor |λ|(t) and the scalar ω0(t) of the law's integrated states;
+4. the commanded angular acceleration ε(t) [rad/s²] in the law's frame;
+5. the plant coordinates q(t) (joints [rad]; λ⁺ for a rigid body) with the
    position limits (dotted), when ``run.meta["limits"]`` or ``limits`` has them;
-5. the accelerations q̈(t) [rad/s²] (ω_X' for a rigid body) with the acceleration limits.
+6. the accelerations q̈(t) [rad/s²] (ω_X' for a rigid body) with the acceleration limits.
 
 :func:`plot_run` writes it as a PNG of exactly ``size`` pixels.
 """
@@ -25,9 +28,9 @@ import numpy as np
 
 from ..exceptions import ConfigError, VisualizationError
 
-__all__ = ["DEFAULT_SIZE", "figure", "plot_run"]
+__all__ = ["DEFAULT_SIZE", "angle_settling_time", "figure", "plot_run"]
 
-DEFAULT_SIZE = (1200, 1500)
+DEFAULT_SIZE = (1200, 1750)
 """Size of :func:`plot_run`'s PNG, (width, height) [pixels]."""
 
 _DPI = 100
@@ -46,6 +49,26 @@ def _mpl() -> Any:
     return plt
 
 
+def angle_settling_time(t: Any, angle: Any, tol: float = 0.02) -> float:
+    """Settling time of an error angle [s], measured from ``t[0]``.
+
+    The time after which the angle stays within ``tol`` × its initial value (0 if it never
+    leaves that band).
+
+    Args:
+        t: sample times [s], increasing.
+        angle: error angle at those times [rad].
+        tol: the band as a fraction of ``angle[0]``.
+    """
+    t = np.asarray(t, dtype=float)
+    angle = np.asarray(angle, dtype=float)
+    above = np.nonzero(angle > tol * angle[0])[0]
+    if above.size == 0:
+        return 0.0
+    i = int(above[-1])
+    return float(t[min(i + 1, len(t) - 1)] - t[0])
+
+
 def _limit_values(limits: dict[str, Any], key: str, n: int) -> list[float | None]:
     vals = list(limits.get(key) or [])
     if len(vals) != n:
@@ -56,7 +79,7 @@ def _limit_values(limits: dict[str, Any], key: str, n: int) -> list[float | None
 def figure(
     run: Any, limits: dict[str, Any] | None = None, *, size: tuple[int, int] = DEFAULT_SIZE
 ) -> Any:
-    """The five-panel figure of ``run`` (a matplotlib ``Figure``; not saved).
+    """The six-panel figure of ``run`` (a matplotlib ``Figure``; not saved).
 
     Args:
         run: a :class:`~manipquat.SimResult`.
@@ -65,7 +88,7 @@ def figure(
         size: figure size (width, height) [pixels] at 100 dpi.
 
     Returns:
-        The figure; its axes carry ``gid`` labels ``"error"``, ``"states"``,
+        The figure; its axes carry ``gid`` labels ``"angle"``, ``"error"``, ``"states"``,
         ``"eps"``, ``"q"``, ``"ddq"``.
     """
     plt = _mpl()
@@ -76,7 +99,16 @@ def figure(
     one = np.array([1.0, 0.0, 0.0, 0.0])
     err = np.asarray(run.error) - one
     pred = np.asarray(run.predicted_error()) - one
-    fig, axes = plt.subplots(5, 1, figsize=(size[0] / _DPI, size[1] / _DPI), dpi=_DPI, sharex=True)
+    fig, axes6 = plt.subplots(
+        6,
+        1,
+        figsize=(size[0] / _DPI, size[1] / _DPI),
+        dpi=_DPI,
+        sharex=True,
+        gridspec_kw={"height_ratios": [1.2, 1, 1, 1, 1, 1]},
+    )
+    _angle_panel(axes6[0], t, run)
+    axes = axes6[1:]
     m = run.meta
     fig.suptitle(
         f"manipquat: {m.get('robot', m.get('plant', ''))}, {frame} law, k = {m.get('k')}, "
@@ -171,8 +203,35 @@ def figure(
     ax.set_xlabel("t [s]")
     ax.legend(loc="upper right", ncol=min(nv, 7), fontsize=8)
     ax.grid(alpha=0.3)
-    fig.subplots_adjust(left=0.08, right=0.92, top=0.95, bottom=0.05, hspace=0.12)
+    fig.subplots_adjust(left=0.08, right=0.92, top=0.96, bottom=0.04, hspace=0.12)
     return fig
+
+
+def _angle_panel(ax: Any, t: Any, run: Any) -> None:
+    """The error angle θ(t) [deg], log scale, closed form dashed, settling times marked."""
+    from .. import quaternion as quat
+
+    ax.set_gid("angle")
+    ang = np.rad2deg(quat.angle(np.asarray(run.error)))
+    pred = np.rad2deg(quat.angle(np.asarray(run.predicted_error())))
+    floor = max(float(ang[0]) * 1e-8, 1e-12)  # log scale: exact zeros drawn at the floor
+    ax.semilogy(t, np.maximum(ang, floor), color="C0", lw=2.0, label="θ, measured", gid="theta")
+    ax.semilogy(
+        t, np.maximum(pred, floor), color="k", ls="--", lw=1.0, label="θ, closed form",
+        gid="theta_predicted",
+    )  # fmt: skip
+    tol = 0.02
+    ax.axhline(tol * ang[0], color="0.5", ls=":", lw=1.0, label="2 % of θ(0)", gid="band")
+    ts = angle_settling_time(t, ang, tol)
+    tp = angle_settling_time(t, pred, tol)
+    ax.axvline(ts, color="C3", lw=1.2, label=f"settled (measured) {ts:.2f} s", gid="settling")
+    ax.axvline(
+        tp, color="k", ls="--", lw=1.0, label=f"settled (closed form) {tp:.2f} s",
+        gid="settling_predicted",
+    )  # fmt: skip
+    ax.set_ylabel("error angle θ [deg]")
+    ax.legend(loc="upper right", ncol=3, fontsize=8)
+    ax.grid(alpha=0.3, which="both")
 
 
 def plot_run(
@@ -192,7 +251,7 @@ def plot_run(
     fig = figure(run, limits, size=size)
     p = Path(path)
     try:
-        fig.savefig(p, dpi=_DPI, format="png")
+        fig.savefig(p, dpi=_DPI, format="png", metadata={"Software": "manipquat"})
     except OSError as exc:
         raise ConfigError(f"cannot write {str(p)!r}: {exc.strerror or exc}") from None
     finally:

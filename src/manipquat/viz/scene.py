@@ -15,6 +15,10 @@ What is drawn (all under the meshcat path ``/meshcat/manipquat`` except the robo
 * ``path/actual`` and ``path/program``: thin lines through the whole tip path of
   the actual and of the program X3 axis.
 
+For a full-pose run (a :class:`~manipquat.sim.pose.PoseSimResult`, which records the program
+origin ``pos_prog``) the program triad sits at the program origin, and the trail and the
+paths follow the tool origin and the program origin (the position trail).
+
 A replay is a meshcat ``Animation`` whose key frame i is the run's sample at
 t0 + i/fps, so it plays at real time in the browser. Poses of the robot come
 from ``MeshcatVisualizer.display`` on the full configuration
@@ -126,6 +130,8 @@ class Scene:
     # -- building -------------------------------------------------------------
 
     def _load_robot(self) -> None:
+        from ..robot.loading import frame_index
+
         try:
             from pinocchio.visualize import MeshcatVisualizer
         except ImportError as exc:  # pragma: no cover - pinocchio is a dependency
@@ -139,7 +145,7 @@ class Scene:
         self._pv = MeshcatVisualizer(self._model, None, visual)
         self._pv.initViewer(viewer=self.vis)
         self._pv.loadViewerModel(rootNodeName=f"{ROOT}_robot")
-        self._fid = int(self._model.getFrameId(m.frame))
+        self._fid = frame_index(self._model, m.frame)  # a link and its fixed joint may share a name
         frame = self._model.frames[self._fid]
         self._parent = int(frame.parentJoint)
         self._placement = frame.placement
@@ -218,9 +224,17 @@ class Scene:
         return np.array(omf.homogeneous, dtype=np.float64)
 
     def _place(
-        self, target: Any, q: FloatArray, lam: FloatArray, lam_prog: FloatArray
+        self,
+        target: Any,
+        q: FloatArray,
+        lam: FloatArray,
+        lam_prog: FloatArray,
+        pos_prog: FloatArray | None = None,
     ) -> FloatArray:
-        """Put robot, triads into ``target`` (a visualizer or an animation frame); X pose."""
+        """Put robot, triads into ``target`` (a visualizer or an animation frame); X pose.
+
+        The program triad sits at ``pos_prog`` (a pose run), else at the end link's origin.
+        """
         if self.is_manipulator:
             saved = self._pv.viewer
             self._pv.viewer = target
@@ -236,7 +250,8 @@ class Scene:
             target[f"{ROOT}/body"].set_transform(_pose(rot, p))
         target[f"{ROOT}/actual"].set_transform(_pose(rot, p))
         rot_prog = quat.to_matrix(quat.normalize(np.asarray(lam_prog, dtype=float)))
-        target[f"{ROOT}/program"].set_transform(_pose(rot_prog, p))
+        p_prog = p if pos_prog is None else pos_prog
+        target[f"{ROOT}/program"].set_transform(_pose(rot_prog, p_prog))
         return _pose(rot, p)
 
     def show(self, q: Any, lam: Any = None, lam_prog: Any = None) -> None:
@@ -280,9 +295,16 @@ class Scene:
         idx = self.frame_indices(run, fps)
         tips = np.empty((len(idx), 3))
         prog_tips = np.empty((len(idx), 3))
+        pos_prog = getattr(run, "pos_prog", None)  # a pose run: the position trail
+        if pos_prog is not None and len(pos_prog) != len(run.t):
+            pos_prog = None
         for i, k in enumerate(idx):
             frame = anim.at_frame(self.vis, i)
-            pose = self._place(frame, run.q[k], run.lam[k], run.lam_prog[k])
+            pp = None if pos_prog is None else np.asarray(pos_prog[k], dtype=np.float64)
+            pose = self._place(frame, run.q[k], run.lam[k], run.lam_prog[k], pp)
+            if pp is not None:
+                tips[i], prog_tips[i] = pose[:3, 3], pp
+                continue
             rp = quat.to_matrix(quat.normalize(np.asarray(run.lam_prog[k], dtype=float)))
             tips[i] = pose[:3, 3] + self.axis_length * pose[:3, 2]
             prog_tips[i] = pose[:3, 3] + self.axis_length * rp[:, 2]
