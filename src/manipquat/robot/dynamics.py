@@ -41,6 +41,7 @@ _HUGE = 1e300
 _ACC = _kl.ACCELERATION
 _F64 = np.dtype(np.float64)
 _ND = np.ndarray
+_rnea = pin.rnea  # one module-level name: the hot path skips the attribute lookup
 
 
 def effort_limits(model: Any) -> FloatArray:
@@ -174,7 +175,7 @@ class RigidBodyDynamics:
     # ------------------------------------------------------------------ the dynamics
 
     def torques(
-        self, q: Any, dq: Any, ddq: Any, *, gravity: bool = True, limit: bool = True
+        self, q: Any, dq: Any, ddq: Any, gravity: bool = True, limit: bool = True
     ) -> FloatArray:
         """Computed torque τ = M(q) q̈ + h(q, q̇) (``pin.rnea``).
 
@@ -203,7 +204,7 @@ class RigidBodyDynamics:
                 joint_vector(x, w, names) for x, w in ((q, "q"), (dq, "dq"), (ddq, "ddq"))
             )
         qp = q if self._ident else self._coords.to_pin_fast(q)
-        tau = pin.rnea(self.model, self.data, qp, dq, ddq)
+        tau = _rnea(self.model, self.data, qp, dq, ddq)
         if not math.isfinite(sum(tau.tolist())):  # one test of the result instead of three
             check_finite(q, "q")
             check_finite(dq, "dq")

@@ -539,7 +539,7 @@ class Manipulator(ManipulatorEngine):
         if _threads.ident() != self._owner:  # another thread: its own dynamics (threads.py)
             return _threads.here(self).torques(q, dq, ddq, gravity=gravity, limit=limit)
         dyn = self.__dict__.get("_dynamics") or self.dynamics
-        return dyn.torques(q, dq, ddq, gravity=gravity, limit=limit)
+        return dyn.torques(q, dq, ddq, gravity, limit)  # positional: the hot path of a torque loop
 
     def gravity_torques(self, q: Any) -> FloatArray:
         """g(q): the joint torques that hold the arm at rest at q [N m or N]."""
