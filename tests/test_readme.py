@@ -93,11 +93,21 @@ def test_mujoco_loop_example_follows_the_closed_form():
             pytest.fail("CI: MuJoCo is missing; the test extra must install it", pytrace=False)
         pytest.skip("MuJoCo is not installed (pip install 'manipquat[mujoco]')")
     out = io.StringIO()
+    ns: dict = {}
     with contextlib.redirect_stdout(out):
-        exec(compile(_marked("# README: MuJoCo loop"), "README-mujoco", "exec"), {})
+        exec(compile(_marked("# README: MuJoCo loop"), "README-mujoco", "exec"), ns)
     m = re.search(r"from the closed form: ([0-9.e+-]+)", out.getvalue())
     assert m, out.getvalue()
     assert float(m.group(1)) < 1e-3
+    # the block after it: the same loop on MuJoCo's joint state through FastLoop ends where the
+    # read loop ended (the library's kinematics of MuJoCo's joints equal MuJoCo's to 1e-12)
+    (after,) = [b for b in _python_blocks() if b.startswith("from manipquat.sim.fast import")]
+    with contextlib.redirect_stdout(out):
+        exec(compile(after, "README-mujoco-joint-state", "exec"), ns)
+    m2 = re.search(r"joint-state loop: deviation from the closed form ([0-9.e+-]+)",
+                   out.getvalue())  # fmt: skip
+    assert m2, out.getvalue()
+    assert abs(float(m2.group(1)) - float(m.group(1))) <= 0.05 * float(m.group(1))
 
 
 def test_your_own_robot_example_runs(tmp_path, monkeypatch):
