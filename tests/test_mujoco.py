@@ -37,14 +37,15 @@ def ur5_wrist() -> Manipulator:
 def _robot(name: str) -> Manipulator:
     if name == "wrist":
         return Manipulator.wrist()
-    if name == "ur5":
-        return Manipulator.from_example_robot_data("ur5")
+    if name in ("ur5", "panda"):
+        return Manipulator.from_example_robot_data(name)
     return Manipulator.from_example_robot_data("ur5", controlled_joints=UR5_WRIST)
 
 
-@pytest.mark.parametrize("name", ["wrist", "ur5", "ur5_wrist"])
+@pytest.mark.parametrize("name", ["wrist", "ur5", "ur5_wrist", "panda"])
 def test_kinematics_and_dynamics_agree_with_pinocchio(name) -> None:
-    """λ, ω_X, ω_ξ, J_X, J̇_X q̇ from MuJoCo's data equal Pinocchio's to 1e-12; so do the
+    """λ, ω_X, ω_ξ, J_X, J̇_X q̇ from MuJoCo's data equal Pinocchio's to 1e-12 (Panda: a hand
+    whose inertia is not aligned with its frame, and finger joints coupled by a mimic); so do the
     forward dynamics under a torque and MuJoCo's inverse dynamics (locked joints included)."""
     m = _robot(name)
     p = MujocoPlant(m)

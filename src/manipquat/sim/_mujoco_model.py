@@ -126,4 +126,7 @@ def _lock(spec: Any, name: str, value: float) -> None:
         body.pos = pos + R @ (axis * value)
     else:
         raise RobotModelError(f"joint {name!r}: MuJoCo joint type {j.type} cannot be locked")
+    for e in list(spec.equalities):  # e.g. a URDF mimic joint's constraint (Panda's fingers)
+        if name in (e.name1, e.name2):
+            spec.delete(e)
     spec.delete(j)

@@ -75,7 +75,9 @@ _CHECK_EVERY = 32
 
 _RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
 _EULER = int(mujoco.mjtIntegrator.mjINT_EULER)
-_BODY = int(mujoco.mjtObj.mjOBJ_BODY)
+#: mj_objectVelocity of the body FRAME (xpos, xquat): mjOBJ_BODY would answer in the body's
+#: principal-inertia frame, which is the body frame only when the inertia is aligned with it
+_BODY = int(mujoco.mjtObj.mjOBJ_XBODY)
 _ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 
 
