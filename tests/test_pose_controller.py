@@ -284,3 +284,43 @@ def test_strided_measurements_give_the_same_command(backend: str) -> None:
         np.testing.assert_array_equal(a.update(t, lam, pos, om, vel, 0.01),
                                       b.update(t, *views, 0.01))  # fmt: skip
     np.testing.assert_array_equal(a.S, b.S)
+
+
+@pytest.mark.parametrize("backend", ["python", "numba"])
+@pytest.mark.parametrize("kw", [{"acc_limit": 1e6}, {"on_bad_measurement": "hold"}])
+def test_a_recovery_flags_only_its_own_update(backend, kw):
+    """On the checked path (limits, hold mode) health.linear is True again on the clean updates
+    after a recovery, as on the fast path (the flag used to stick after one recovery)."""
+    from manipquat.programs.pose import PoseHold
+
+    lam, pos, z = Q.from_rotvec([0.2, 0.1, 0.0]), np.array([0.3, 0.1, 0.2]), np.zeros(3)
+    c = PoseController(PoseHold(), 4.0, 8.0, 6.0, 18.0, backend=backend, **kw)
+    t = 0.0
+    for _ in range(3):
+        c.update(t, lam, pos, z, z, 1e-3)
+        t += 1e-3
+    c.recover(t, lam, pos, z, z)
+    lin = []
+    for _ in range(5):
+        c.update(t, lam, pos, z, z, 1e-3)
+        t += 1e-3
+        lin.append(c.health.linear)
+    assert lin == [True] * 5
+
+
+def test_a_backwards_time_in_hold_mode_counts_no_rejection():
+    """A call that raises for a time before the last update leaves the hold-mode screening
+    untouched (no rejection counted), so repeated bad clocks cannot turn into a
+    BadMeasurementError."""
+    from manipquat.exceptions import InvalidTimeError
+    from manipquat.programs.pose import PoseHold
+
+    lam, pos, z = Q.from_rotvec([0.2, 0.1, 0.0]), np.array([0.3, 0.1, 0.2]), np.zeros(3)
+    c = PoseController(PoseHold(), 4.0, 8.0, 6.0, 18.0, on_bad_measurement="hold")
+    for i in range(3):
+        c.update(0.01 * i, lam, pos, z, z, 1e-3)
+    far = Q.mul(Q.from_rotvec([np.pi, 0.0, 0.0]), lam)  # an attitude jump the gate rejects
+    for _ in range(5):
+        with pytest.raises(InvalidTimeError):
+            c.update(0.0, far, pos, z, z, 1e-3)
+    assert c.n_rejected == 0 and c.consecutive_rejected == 0

@@ -442,10 +442,13 @@ class PoseController:
         h = v.positive_time(dt, "dt")
         if h > DT_MAX:
             raise InvalidTimeError(f"dt: {h:.6g} s is outside the valid range (0, {DT_MAX:g}] s")
+        S = self.S
+        if S[lay.SIGN] != 0.0 and not tf >= S[lay.T_LAST] - 1e-9 * max(1.0, abs(S[lay.T_LAST])):
+            raise InvalidTimeError(f"t: {tf} s is before the last update at {S[lay.T_LAST]} s")
+        S[lay.RECOVERED] = 0.0  # the flag is this update's (the kernel path clears it too)
         if self._on_bad == "hold" and self.initialized:
             lam, pos, omega_body, v_body = self._screen(tf, lam, pos, omega_body, v_body)
         lam_u, p, om, vel = self._checked(lam, pos, omega_body, v_body)
-        S = self.S
         if S[lay.SIGN] == 0.0:
             self._reinit(tf, lam_u, p, om, vel)
         if not tf >= S[lay.T_LAST] - 1e-9 * max(1.0, abs(S[lay.T_LAST])):
