@@ -205,3 +205,29 @@ def test_z1_reaches_the_program_from_its_start(recwarn):
     assert final_error() < 0.2
     np.testing.assert_array_equal(z1.posture, q0)
     assert not any(issubclass(w.category, JointLimitWarning) for w in recwarn)
+
+
+@pytest.mark.parametrize("backend", ["numba", "python"])
+def test_the_fused_step_warns_of_a_joint_pushed_past_its_limit_as_the_three_calls_do(backend):
+    """FastLoop.step (one kernel for end_link, update and joint_accelerations) reports a joint
+    at or beyond its limit that q̇ pushes further, once per joint, like joint_accelerations."""
+    from manipquat import OrientationController
+    from manipquat.programs import ConstantOrientation
+    from manipquat.sim.fast import FastLoop
+
+    m = mq.Manipulator.from_example_robot_data("ur5", backend=backend)
+    q = np.asarray(m.reference_q, float).copy()
+    q[2] = m.upper[2] + 0.01
+    dq = np.zeros(6)
+    dq[2] = 0.5
+    s = m.end_link(q, dq)
+    c = OrientationController(ConstantOrientation(s.lam), 4.0, 8.0, backend=backend)
+    c.reset(0.0, s.lam, s.omega_body)
+    loop = FastLoop(m, c, backend=backend)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for i in range(3):
+            loop.step(i * 1e-3, q, dq, 1e-3)
+    hits = [w for w in caught if issubclass(w.category, JointLimitWarning)]
+    assert len(hits) == 1 and "'elbow_joint'" in str(hits[0].message)
+    assert hits[0].filename == __file__

@@ -106,3 +106,40 @@ def test_settings_reach_every_thread_and_fused_loops_stay_on_the_owner():
     np.testing.assert_array_equal(out["ddq"], m.joint_accelerations(q, dq, e))
     assert "thread" in out["error"] and "copy.deepcopy" in out["error"]
     np.testing.assert_array_equal(out["copy"], m.end_link(q, dq).lam)
+
+
+def test_a_posture_set_on_the_owner_holds_in_every_thread():
+    """A fixed posture set after a worker thread made its copy reaches the copy's mode too:
+    the worker's capture_posture() no longer re-takes the posture from q, so owner and worker
+    compute the same q̈ (before: the worker held q1 as its posture)."""
+    import queue
+
+    m = mq.Manipulator.from_example_robot_data("panda")
+    q0 = np.asarray(m.reference_q, float)
+    dq, eps = np.zeros(m.nq), np.zeros(3)
+    jobs: queue.Queue = queue.Queue()
+    done: queue.Queue = queue.Queue()
+
+    def worker():
+        while (f := jobs.get()) is not None:
+            done.put(f())
+
+    th = threading.Thread(target=worker)
+    th.start()
+
+    def call(f):
+        jobs.put(f)
+        return done.get()
+
+    try:
+        call(lambda: m.joint_accelerations(q0, dq, eps))  # the worker's copy, mode "start"
+        m.posture = q0  # the owner fixes the posture
+        call(lambda: m.capture_posture())  # a new episode on the worker
+        q1 = q0 + 0.4
+        own = m.joint_accelerations(q1, dq, eps)
+        theirs = call(lambda: m.joint_accelerations(q1, dq, eps).copy())
+        assert call(lambda: m.posture_mode) == "fixed"
+        np.testing.assert_array_equal(theirs, own)
+    finally:
+        jobs.put(None)
+        th.join()

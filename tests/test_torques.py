@@ -246,3 +246,12 @@ def test_the_limit_flag_belongs_to_the_calling_thread(ur5) -> None:
     th.join()
     assert out["a"] is True and ur5.last_torque_limited is False
     assert out["dyn"] is not ur5.dynamics and out["dyn"].model is ur5.dynamics.model
+
+
+def test_a_torque_that_overflows_raises_instead_of_returning_nan():
+    """Finite but huge accelerations make RNEA overflow: our error, not a NaN torque."""
+    from manipquat.exceptions import InvalidValueError
+
+    m = Manipulator.from_example_robot_data("ur5")
+    with pytest.raises(InvalidValueError, match="overflows"):
+        m.torques(m.reference_q, np.zeros(6), np.full(6, 1e308))

@@ -22,7 +22,7 @@ from .law import controller_update
 from .layout import NONFINITE_JOINTS, OK
 from .limits import ACCELERATION, POSITION, VELOCITY, hold, limits
 from .profile import program_at
-from .solve import joint_accelerations
+from .solve import PUSHES_LIMIT, joint_accelerations
 
 __all__ = ["control_step", "finish", "sample", "step"]
 
@@ -121,7 +121,9 @@ def control_step(t, h, body, Ri, Jw, dJw, W, buf, q, dq, S, P, M, work):  # type
     """The user-loop step: kinematics, the controller's update, ε → q̈ (no limits, no hold).
 
     Arguments as :func:`step`; ε into work[3:6], q̈ into work[6:]. Returns the controller's OK
-    or RECOVERY_DUE, or an error code as :func:`step` (S untouched for the controller's).
+    or RECOVERY_DUE, ``solve.PUSHES_LIMIT`` for an OK step in which a joint at or beyond a
+    position limit is pushed further (the caller warns, as ``joint_accelerations`` does), or an
+    error code as :func:`step` (S untouched for the controller's).
     """
     n = q.shape[0]
     if kinematics(Ri, Jw, dJw, q, dq, W, buf) != OK:
@@ -131,4 +133,8 @@ def control_step(t, h, body, Ri, Jw, dJw, W, buf, q, dq, S, P, M, work):  # type
     if code >= 0:
         return code
     c2 = joint_accelerations(buf, work[3:6], body, q, dq, M, work[6 : 6 + n])
-    return code if c2 < 0 else c2
+    if c2 >= 0:
+        return c2
+    if code == OK and c2 <= PUSHES_LIMIT:  # a joint at its limit is pushed on: say so
+        return PUSHES_LIMIT
+    return code

@@ -209,6 +209,9 @@ class RigidBodyDynamics:
             check_finite(q, "q")
             check_finite(dq, "dq")
             check_finite(ddq, "ddq")
+            raise InvalidValueError(
+                "torques: τ overflows the float range (finite but huge q̇ or q̈)"
+            )
         if not gravity:
             tau -= pin.computeGeneralizedGravity(self.model, self.data, qp)
         if limit:

@@ -201,6 +201,9 @@ class Manipulator(ManipulatorEngine):
         ConfigError: unknown ``backend``, or ``"numba"`` without numba.
     """
 
+    #: "start" or "fixed" (the posture setter writes it on every thread's copy)
+    _posture_mode: str
+
     def __init__(
         self,
         model: Any,
@@ -375,7 +378,7 @@ class Manipulator(ManipulatorEngine):
     def posture(self, value: Any) -> None:
         off = _posture.Offsets(self._n)
         if isinstance(value, str) and value == "start":
-            self._posture_mode = "start"
+            _threads.write_attr(self, "_posture_mode", "start")
             _threads.write_setting(self, off.capture, 1.0)  # each thread: at its next solve
             return
         if isinstance(value, str) and value == "reference":
@@ -386,7 +389,7 @@ class Manipulator(ManipulatorEngine):
             )
         else:
             target = self._joint_vector(value, "posture")
-        self._posture_mode = "fixed"
+        _threads.write_attr(self, "_posture_mode", "fixed")
         _threads.write_setting(self, off.posture, target)
         _threads.write_setting(self, off.capture, 0.0)
 

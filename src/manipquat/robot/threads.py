@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Threads", "here", "refuse_fused", "write_setting"]
+__all__ = ["Threads", "here", "refuse_fused", "write_attr", "write_setting"]
 
 #: the calling thread's identity (the hot path's one test)
 ident = threading.get_ident
@@ -63,6 +63,18 @@ def write_setting(m: Any, index: Any, value: Any) -> None:
         copies = list(th.copies)
     for c in copies:
         c._M[index] = value
+
+
+def write_attr(m: Any, name: str, value: Any) -> None:
+    """``m.<name> = value`` on ``m`` and on every thread's copy (a setting kept as an attribute)."""
+    setattr(m, name, value)
+    th: Threads | None = m.__dict__.get("_threads")
+    if th is None:
+        return
+    with th.lock:
+        copies = list(th.copies)
+    for c in copies:
+        setattr(c, name, value)
 
 
 def refuse_fused(m: Any) -> None:

@@ -46,7 +46,9 @@ from ..kernels import loop as kl
 from ..kernels._jit import backend_name, entry_point, guarded, select
 from ..kernels.controller_layout import P_ACTIVE
 from ..kernels.layout import NONFINITE_JOINTS, NONFINITE_STATE, OK, RECOVERY_DUE
+from ..kernels.solve import PUSHES_LIMIT
 from ..kernels.status import status_error
+from ..robot import posture as _posture
 from ._fast_run import _TO_CONTROLLER, ArmRun, RigidRun, Run
 from .plants import ManipulatorPlant, RigidBody
 from .result import SimResult, check_step_cap
@@ -156,7 +158,10 @@ class FastLoop:
         code = ep(t, dt, self._body, ri, jw, djw, m._W, self._buf, q, dq, e.S, e.P, m._M,
                   self._work)  # fmt: skip
         if code != OK and code != RECOVERY_DUE:
-            return self._failed(int(code), t, q, dq, dt)
+            if code != PUSHES_LIMIT:
+                return self._failed(int(code), t, q, dq, dt)
+            code = OK  # the controller's OK; a joint pushes its limit: warn once per joint
+            _posture.warn_limits(m, q, dq, self._ddq)
         self._done(code)
         return self._ddq.copy()
 
