@@ -246,3 +246,14 @@ def _as_plant(p: Any) -> Any:
         f"plant: expected a manipquat.RigidBody, a manipquat.Manipulator or a Plant, got "
         f"{type(p).__name__}"
     )
+
+
+def rk4_step(f: Any, t: float, y: FloatArray, h: float, k1: FloatArray) -> FloatArray:
+    """One classical RK4 step from (t, y), given k1 = f(t, y)[0].
+
+    ``f(t, y)`` returns the rate first: the loops' right-hand sides also return what they record.
+    """
+    k2 = f(t + 0.5 * h, y + 0.5 * h * k1)[0]
+    k3 = f(t + 0.5 * h, y + 0.5 * h * k2)[0]
+    k4 = f(t + h, y + h * k3)[0]
+    return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)

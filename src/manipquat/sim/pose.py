@@ -42,7 +42,7 @@ from .. import dualquat as dq8
 from .. import quaternion as quat
 from .._validate import FloatArray
 from ..exceptions import ConfigError, InvalidJointStateError, ManipQuatError
-from .plants import ManipulatorPlant, RigidBody
+from .plants import ManipulatorPlant, RigidBody, rk4_step
 from .result import SimResult, check_step_cap
 
 __all__ = ["PoseSimResult", "check_pose_options", "is_pose_controller", "simulate_pose"]
@@ -383,11 +383,8 @@ def simulate_pose(
         if i == n_steps:
             damped[i] = damp_any[0]
             break
-        k2 = rhs(t + 0.5 * h, y + 0.5 * h * k1)[0]
-        k3 = rhs(t + 0.5 * h, y + 0.5 * h * k2)[0]
-        k4 = rhs(t + h, y + h * k3)[0]
+        y = rk4_step(rhs, t, y, h, k1)
         damped[i] = damp_any[0]
-        y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         if can_recover and np.isfinite(y[:nx]).all():
             reason = controller.needs_recovery(y[nx:])
             if reason is not None:  # re-initialize, and re-anchor the closed form there

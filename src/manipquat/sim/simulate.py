@@ -63,7 +63,7 @@ from ..exceptions import ConfigError, JointLimitWarning, ManipQuatError
 from ..paper.response import error_response
 from ._plant_choice import default_mode, resolve_plant
 from .pipeline import _check_models, _Pipeline
-from .plants import ManipulatorPlant, Measurement, Plant, RigidBody, _as_plant
+from .plants import ManipulatorPlant, Measurement, Plant, RigidBody, _as_plant, rk4_step
 from .result import SimResult, check_step_cap
 from .sensors import (
     ActuatorModel,
@@ -416,11 +416,8 @@ def simulate(
             if i == n_steps:
                 damped[i] = damp_any[0]
                 break
-            k2 = rhs(t + 0.5 * h, y + 0.5 * h * k1)[0]
-            k3 = rhs(t + 0.5 * h, y + 0.5 * h * k2)[0]
-            k4 = rhs(t + h, y + h * k3)[0]
+            y = rk4_step(rhs, t, y, h, k1)
             damped[i] = damp_any[0]
-            y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
             if stuck_on and stuck_now(t + h):
                 y[pl.nq : nx][stuck] = 0.0
             if can_recover:
@@ -517,10 +514,7 @@ def simulate(
             if advance is not None:
                 x = advance(x, ddq_hold, t, h)
             else:
-                k2 = prhs(x + 0.5 * h * k1, ddq_hold, t + 0.5 * h)[0]
-                k3 = prhs(x + 0.5 * h * k2, ddq_hold, t + 0.5 * h)[0]
-                k4 = prhs(x + h * k3, ddq_hold, t + h)[0]
-                x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                x = rk4_step(lambda tt, xx, u=ddq_hold: prhs(xx, u, tt), t, x, h, k1)
             if stuck_on and stuck_now(t + h):
                 x[pl.nq : nx][stuck] = 0.0
             check(x, t + h)
