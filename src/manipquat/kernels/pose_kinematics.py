@@ -70,10 +70,16 @@ def translation(Ri, ti, Jw, dJw, dq, W, buf, pose):  # type: ignore[no-untyped-d
     r0 = ti[0] + Ri[0, 0] * p0 + Ri[0, 1] * p1 + Ri[0, 2] * p2
     r1 = ti[1] + Ri[1, 0] * p0 + Ri[1, 1] * p1 + Ri[1, 2] * p2
     r2 = ti[2] + Ri[2, 0] * p0 + Ri[2, 1] * p1 + Ri[2, 2] * p2
-    w0 = w1 = w2 = 0.0  # ω_ξ
+    # ω_ξ = R ω_X and J̇_ξ,ang q̇ = R (J̇_X q̇), from what kinematics() just wrote
+    b4, b5, b6, b7, b8, b9 = buf[4], buf[5], buf[6], buf[7], buf[8], buf[9]
+    w0 = m00 * b4 + m01 * b5 + m02 * b6
+    w1 = m10 * b4 + m11 * b5 + m12 * b6
+    w2 = m20 * b4 + m21 * b5 + m22 * b6
+    e0 = m00 * b7 + m01 * b8 + m02 * b9
+    e1 = m10 * b7 + m11 * b8 + m12 * b9
+    e2 = m20 * b7 + m21 * b8 + m22 * b9
     v0 = v1 = v2 = 0.0  # dr/dt
     a0 = a1 = a2 = 0.0  # J̇_O,lin q̇
-    e0 = e1 = e2 = 0.0  # J̇_ξ,ang q̇
     c0, c1, c2 = JAC, JAC + n, JAC + 2 * n
     for j in range(n):
         if W[13 + j] > 0.5:
@@ -83,18 +89,12 @@ def translation(Ri, ti, Jw, dJw, dq, W, buf, pose):  # type: ignore[no-untyped-d
             l1 = Jw[1, j] + x2 * r0 - x0 * r2
             l2 = Jw[2, j] + x0 * r1 - x1 * r0
             u = dq[j]
-            w0 += x0 * u
-            w1 += x1 * u
-            w2 += x2 * u
             v0 += l0 * u
             v1 += l1 * u
             v2 += l2 * u
             a0 += dJw[0, j] * u
             a1 += dJw[1, j] * u
             a2 += dJw[2, j] * u
-            e0 += dJw[3, j] * u
-            e1 += dJw[4, j] * u
-            e2 += dJw[5, j] * u
             pose[c0 + j] = m00 * l0 + m10 * l1 + m20 * l2
             pose[c1 + j] = m01 * l0 + m11 * l1 + m21 * l2
             pose[c2 + j] = m02 * l0 + m12 * l1 + m22 * l2
