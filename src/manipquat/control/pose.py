@@ -162,7 +162,7 @@ class PoseController:
         tm = v.finite_float(tensor_min, "tensor_min", ConfigError)
         if not 0.0 < tm < 1.0:
             raise ConfigError(f"tensor_min: expected a value in (0, 1), got {tm}")
-        self.P = np.zeros(lay.P_LEN)
+        self._views_of(np.zeros(lay.C_LEN))
         P = self.P
         P[lay.P_KR : lay.P_LD + 1] = self.gains.c
         P[lay.P_KQ : lay.P_KQ + 8] = self.gains.K
@@ -172,18 +172,26 @@ class PoseController:
         P[lay.P_W0_LIMIT], P[lay.P_TEN_LIMIT] = self._omega0_limit, tm
         P[lay.P_RECOVERY] = 1.0 if recovery == "reset" else 0.0
         P[lay.P_OMEGA_MAX], P[lay.P_DT_MAX] = OMEGA_MAX, DT_MAX
-        self.S = np.zeros(lay.S_LEN)
         self.S[lay.T_LAST] = -math.inf
-        self._G = np.zeros(lay.G_LEN)
         self._out = np.zeros(10)
         #: the program the kernel evaluates itself (a line move or a hold), else None
         self._native = program if type(program) in (PoseLine, PoseHold) else None
-        self.PR = np.zeros(lay.PR_LEN)
+        P[lay.P_NATIVE] = 0.0 if self._native is None else 1.0
         self._bind()
         self._clear_monitor()
 
     #: what _bind builds (not pickled or copied: bound again on the copy's own arrays)
-    _BOUND = ("_kernel", "_kernel_native", "_eval", "_eval_native", "_run")
+    _BOUND = ("_kernel", "_kernel_native", "_kernel_packed", "_eval", "_eval_native", "_run")
+    #: the views of ``_C`` (pickled as ``_C`` alone, views taken again)
+    _VIEWS = ("S", "P", "_G", "PR")
+
+    def _views_of(self, C: FloatArray) -> None:
+        """``_C`` = C and its views S, P, G, PR (kernels.pose_layout: one kernel argument)."""
+        self._C = C
+        self.S = C[lay.C_S : lay.C_P]
+        self.P = C[lay.C_P : lay.C_G]
+        self._G = C[lay.C_G : lay.C_PR]
+        self.PR = C[lay.C_PR : lay.C_LEN]
 
     def _bind(self) -> None:
         """The kernels of the backend and the fast path ``_run`` of :meth:`update`.
@@ -201,6 +209,8 @@ class PoseController:
             x = (0.0, 0.0, v4, v3, v3, v3, self.S, self.P, np.zeros(6), self._G)
             self._kernel = _jit.entry_point(pose_law.pose_update, *x)
             self._kernel_native = _jit.entry_point(pose_law.pose_update_native, *x, self.PR)
+            self._kernel_packed = _jit.entry_point(pose_law.pose_update_packed, *x[:6], self._C,
+                                                   np.zeros(6))  # fmt: skip
             self._eval, self._eval_native = pose_law.pose_evaluate, pose_law.pose_evaluate_native
         else:
 
@@ -209,36 +219,38 @@ class PoseController:
 
             self._kernel = pick(pose_law.pose_update)
             self._kernel_native = pick(pose_law.pose_update_native)
+            self._kernel_packed = pick(pose_law.pose_update_packed)
             self._eval = pick(pose_law.pose_evaluate)
             self._eval_native = pick(pose_law.pose_evaluate_native)
         self._run: Any = None
         if self._limits == (None, None) and self._on_bad == "raise":
-            S, P, G, PR = self.S, self.P, self._G, self.PR
+            C, kp = self._C, self._kernel_packed
             if self._native is not None:
-                kn = self._kernel_native
 
                 def run(t: Any, h: Any, lam: Any, p: Any, om: Any, vel: Any, out: Any) -> int:
-                    code: int = kn(t, h, lam, p, om, vel, S, P, out, G, PR)
+                    code: int = kp(t, h, lam, p, om, vel, C, out)
                     return code
 
             else:
-                kg, fill = self._kernel, self._fill_program
+                fill = self._fill_program
 
                 def run(t: Any, h: Any, lam: Any, p: Any, om: Any, vel: Any, out: Any) -> int:
                     fill(t, h)
-                    code: int = kg(t, h, lam, p, om, vel, S, P, out, G)
+                    code: int = kp(t, h, lam, p, om, vel, C, out)
                     return code
 
             self._run = run
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle/copy support: the settings and the arrays (the kernels are bound again)."""
-        return {k: val for k, val in self.__dict__.items() if k not in self._BOUND}
+        skip = self._BOUND + self._VIEWS
+        return {k: val for k, val in self.__dict__.items() if k not in skip}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         from ..kernels import _jit
 
         self.__dict__.update(state)
+        self._views_of(self._C)
         if self._backend == "numba" and not _jit.HAVE_NUMBA:
             self._backend = "python"  # unpickled where numba is missing or switched off
         self._bind()

@@ -165,10 +165,12 @@ def cholesky_solve(L, y, m):  # type: ignore[no-untyped-def]
 
 
 @kernel(inline=True)
-def trace_inverse(L, m):  # type: ignore[no-untyped-def]
-    """The trace of (L Lᵀ)⁻¹, ‖L⁻¹‖_F² (L⁻¹ column by column): 1/λ_min <= it <= m/λ_min."""
+def trace_inverse(L, m, x):  # type: ignore[no-untyped-def]
+    """The trace of (L Lᵀ)⁻¹, ‖L⁻¹‖_F² (L⁻¹ column by column): 1/λ_min <= it <= m/λ_min.
+
+    ``x``: scratch of m floats.
+    """
     total = 0.0
-    x = np.empty(m)
     for c in range(m):
         for i in range(m):
             s = 1.0 if i == c else 0.0
@@ -254,8 +256,23 @@ def pose_singularity(buf, pose):  # type: ignore[no-untyped-def]
     return math.sqrt(max(eig_min(A, 6), 0.0))
 
 
+#: the scratch of :func:`pose_solve` beyond J (6 x n): b (6), J Jᵀ (36), L (36), x (6)
+SCRATCH = 84
+
+
+def scratch_len(n: int) -> int:
+    """The scratch floats :func:`pose_solve` needs for an n-joint arm: J, b, J Jᵀ, L, x."""
+    return 6 * n + SCRATCH
+
+
 @kernel
 def pose_joint_accelerations(buf, pose, cmd, q, dq, M, ddq):  # type: ignore[no-untyped-def]
+    """:func:`pose_solve` with scratch space of its own."""
+    return pose_solve(buf, pose, cmd, q, dq, M, ddq, np.empty(6 * q.shape[0] + SCRATCH))
+
+
+@kernel
+def pose_solve(buf, pose, cmd, q, dq, M, ddq, T):  # type: ignore[no-untyped-def]
     """Q̈ into ``ddq`` for the command ``cmd`` = [ε_X (3), a_X (3)] (module docstring).
 
     ``buf``/``pose``: the packed kinematics of :func:`end_link`; ``M`` the solve settings of
@@ -264,7 +281,7 @@ def pose_joint_accelerations(buf, pose, cmd, q, dq, M, ddq):  # type: ignore[no-
     (σ_min < σ0: damped least squares unless ρ_max = 0), SINGULAR_SOLVE (J Jᵀ + ρ² I
     singular), or as :func:`~.solve.joint_accelerations` PUSHES_LIMIT / DAMPED_PUSHES_LIMIT
     for a joint that pushes a position limit for the first time (a pending posture capture
-    takes the posture from ``q`` first).
+    takes the posture from ``q`` first). ``T``: scratch of at least :func:`scratch_len` floats.
     """
     c = 0.0
     for i in range(6):
@@ -275,12 +292,16 @@ def pose_joint_accelerations(buf, pose, cmd, q, dq, M, ddq):  # type: ignore[no-
     if n > 6:
         take_start_posture(q, M)
     s0_, rho_max = M[0], M[1]
-    J = np.empty((6, n))
+    e = 6 * n
+    J = T[0:e].reshape((6, n))
+    r = T[e : e + 6]
+    A = T[e + 6 : e + 42].reshape((6, 6))
+    L = T[e + 42 : e + 78].reshape((6, 6))
+    x = T[e + 78 : e + 84]
     jacobian6(buf, pose, n, J)
     # b = [ε_X − J̇_X q̇ ; a_X + ω_X × v_X − a_X,drift] (the classical drift, §4.1)
     w0, w1, w2 = buf[4], buf[5], buf[6]
     u0, u1, u2 = pose[VEL], pose[VEL + 1], pose[VEL + 2]
-    r = np.empty(6)
     r[0] = cmd[0] - buf[7]
     r[1] = cmd[1] - buf[8]
     r[2] = cmd[2] - buf[9]
@@ -295,14 +316,12 @@ def pose_joint_accelerations(buf, pose, cmd, q, dq, M, ddq):  # type: ignore[no-
         if zj != 0.0:
             for i in range(6):
                 r[i] -= J[i, j] * zj
-    A = np.empty((6, 6))
     gram6(J, n, A)
-    L = np.zeros((6, 6))
     ok = cholesky(A, L, 6)
     # σ_min >= σ0 is proved by tr (J Jᵀ)⁻¹ <= 1/σ0² (no eigenvalues needed)
     low = False
     rho2 = 0.0
-    if not (ok and trace_inverse(L, 6) * s0_ * s0_ <= 1.0):
+    if not (ok and trace_inverse(L, 6, x) * s0_ * s0_ <= 1.0):
         sig = math.sqrt(max(eig_min(A, 6), 0.0))
         if sig < s0_:
             low = True

@@ -26,6 +26,11 @@ import math
 from ._jit import kernel
 from .layout import BAD_INPUT, NONFINITE_STATE, OK, RECOVERY_DUE
 from .pose_layout import (
+    C_G,
+    C_LEN,
+    C_P,
+    C_PR,
+    C_S,
     CMD,
     ERR,
     G_STRIDE,
@@ -43,6 +48,7 @@ from .pose_layout import (
     P_LP,
     P_LQ,
     P_LR,
+    P_NATIVE,
     P_OMEGA_MAX,
     P_RECOVERY,
     P_TEN_LIMIT,
@@ -68,6 +74,7 @@ __all__ = [
     "pose_law",
     "pose_update",
     "pose_update_native",
+    "pose_update_packed",
     "rk4_hold",
 ]
 
@@ -448,6 +455,18 @@ def pose_update_native(t, h, lam, pos, om, vel, S, P, out, G, PR):  # type: igno
     native_program_at(PR, t, G, 0)
     native_program_at(PR, t + 0.5 * h, G, G_STRIDE)
     native_program_at(PR, t + h, G, 2 * G_STRIDE)
+    return pose_update(t, h, lam, pos, om, vel, S, P, out, G)
+
+
+@kernel
+def pose_update_packed(t, h, lam, pos, om, vel, C, out):  # type: ignore[no-untyped-def]
+    """:func:`pose_update_native` or :func:`pose_update` (``P[P_NATIVE]``) on the packed ``C``.
+
+    ``C`` = [S, P, G, PR] (:mod:`.pose_layout`): the controller in one argument.
+    """
+    S, P, G, PR = C[C_S:C_P], C[C_P:C_G], C[C_G:C_PR], C[C_PR:C_LEN]
+    if P[P_NATIVE] > 0.5:
+        return pose_update_native(t, h, lam, pos, om, vel, S, P, out, G, PR)
     return pose_update(t, h, lam, pos, om, vel, S, P, out, G)
 
 

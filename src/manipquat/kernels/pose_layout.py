@@ -1,5 +1,8 @@
 """The layout of a PoseController's packed arrays: state ``S``, parameters ``P``, program ``G``.
 
+The four arrays ``S``, ``P``, ``G``, ``PR`` are views of one array ``C`` (offsets :data:`C_S`,
+:data:`C_P`, :data:`C_G`, :data:`C_PR`), so a kernel takes the whole controller as one argument.
+
 ``S`` (float64, :data:`S_LEN`) is the only copy of a
 :class:`~manipquat.control.pose.PoseController`'s state; the kernels of :mod:`.pose_law` and the
 controller's Python code read and write it at these offsets. ``P`` (:data:`P_LEN`) holds the
@@ -71,7 +74,10 @@ P_TEN_LIMIT = 25
 P_RECOVERY = 26
 P_OMEGA_MAX = 27
 P_DT_MAX = 28
-P_LEN = 29
+#: 1: the kernels evaluate the program themselves from PR (a line move or a hold), 0: G is filled
+#: by the caller at t, t + h/2, t + h
+P_NATIVE = 29
+P_LEN = 30
 
 # ---- G ------------------------------------------------------------------------------------------
 G_STRIDE = 19
@@ -83,3 +89,10 @@ PR_TURN = 8
 PR_START = 25
 PR_DELTA = 28
 PR_LEN = 31
+
+# ---- C: the four arrays of a controller, one after the other (one kernel argument) -------------
+C_S = 0
+C_P = C_S + S_LEN
+C_G = C_P + P_LEN
+C_PR = C_G + G_LEN
+C_LEN = C_PR + PR_LEN
