@@ -272,8 +272,13 @@ class ManipulatorEngine(JointModel):
         self._views = views
         return views
 
-    def _pinocchio_pass(self, qa: FloatArray, dqa: FloatArray) -> tuple[Any, Any, Any]:
-        """Run the one Pinocchio pass; return the Data views (R_i, J, J̇) (fused loops).
+    def _pinocchio_pass(
+        self, qa: FloatArray, dqa: FloatArray
+    ) -> tuple[Any, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Run the one Pinocchio pass; return (data, R_i, J, J̇, t_i) of :meth:`_data_views`.
+
+        The fused loops hand the views to their kernels; the tuple is the same object from
+        step to step until :attr:`data` is replaced.
 
         ``qa``/``dqa`` must be finite float64 vectors of length n. Does not touch the
         cached state; the kernels take :attr:`_W` for the rest.
@@ -292,7 +297,7 @@ class ManipulatorEngine(JointModel):
         views = self._views
         if views is None or views[0] is not d:
             views = self._data_views()
-        return views[1], views[2], views[3]
+        return views
 
     # pickling / copying: the kernels, the Data views and the entry points are bound again
     # (for the backend, or "python" where numba is missing); _M and _W are the copy's own

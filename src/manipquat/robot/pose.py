@@ -161,12 +161,18 @@ def pose_joint_accelerations(m: Any, q: Any, dq: Any, cmd: Any) -> FloatArray:
         m._damped = False
         m._warn_armed = True
         return out
-    return _not_ok(m, s, qa, dqa, c, out, code)
+    return solve_status(m, d["_buf"], d["_pose"], qa, dqa, c, out, code)
 
 
-def _not_ok(m: Any, s: Any, qa: FloatArray, dqa: FloatArray, c: FloatArray, out: FloatArray,
-            code: int) -> FloatArray:  # fmt: skip
-    """The rest of :func:`pose_joint_accelerations` for a kernel status other than OK."""
+def solve_status(m: Any, buf: FloatArray, pose: FloatArray, qa: FloatArray, dqa: FloatArray,
+                 c: FloatArray, out: FloatArray, code: int,
+                 stacklevel: int = 4) -> FloatArray:  # fmt: skip
+    """``out`` for a solve kernel status other than OK: warn, flag, or raise.
+
+    The rest of :func:`pose_joint_accelerations` (and of the fused pose step,
+    :class:`manipquat.sim.fast.PoseFastLoop`): ``buf``/``pose`` the packed kinematics the
+    solve used.
+    """
     if code <= PUSHES_LIMIT:  # a joint pushes a position limit: reported once, as for ε
         _posture.warn_limits(m, qa, dqa, out)
         code += OK - PUSHES_LIMIT  # OK or DAMPED
@@ -180,10 +186,11 @@ def _not_ok(m: Any, s: Any, qa: FloatArray, dqa: FloatArray, c: FloatArray, out:
             m._warn_armed = False
             warnings.warn(
                 f"{m.name}: frame Jacobian near singular at frame {m.frame!r}: "
-                f"σ_min(J) = {pose_singularity(m, s):.3g} < singularity_threshold = "
+                f"σ_min(J) = {float(m._k_pose_singularity(buf, pose)):.3g} < "
+                f"singularity_threshold = "
                 f"{m._M[0]:g}; pose_joint_accelerations uses damped least squares",
                 SingularityWarning,
-                stacklevel=4,
+                stacklevel=stacklevel,
             )
         return out
     m._damped = False

@@ -188,7 +188,7 @@ class ArmRun(Run):
         ep = self._ep
         while i < n:
             t = t0f + i * h
-            ri, jw, djw = raw(q, dq)
+            _, ri, jw, djw, _ = raw(q, dq)
             if ep is None:
                 ep = self._ep = entry_point(self.kernel, i, t, h, body, ri, jw, djw, W, buf, q,
                                             dq, S, P, M, L, R, work)  # fmt: skip
@@ -202,7 +202,7 @@ class ArmRun(Run):
 
     def measure(self, i: int) -> int:
         m = self.m
-        ri, jw, djw = m._pinocchio_pass(self.q, self.dq)
+        _, ri, jw, djw, _ = m._pinocchio_pass(self.q, self.dq)
         return int(self._sample(i, self.body, ri, jw, djw, m._W, self.buf, self.q, self.dq,
                                 self.R, self.work))  # fmt: skip
 

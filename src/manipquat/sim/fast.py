@@ -40,6 +40,7 @@ import numpy as np
 from .. import _validate as v
 from .. import quaternion as quat
 from ..control.controller import OrientationController
+from ..control.pose import PoseController
 from ..exceptions import ConfigError
 from ..frames import Command
 from ..kernels import loop as kl
@@ -50,10 +51,11 @@ from ..kernels.solve import PUSHES_LIMIT
 from ..kernels.status import status_error
 from ..robot import posture as _posture
 from ._fast_run import _TO_CONTROLLER, ArmRun, RigidRun, Run
+from .fast_pose import PoseFastLoop
 from .plants import ManipulatorPlant, RigidBody
 from .result import SimResult, check_step_cap
 
-__all__ = ["FastLoop", "simulate_fast"]
+__all__ = ["FastLoop", "PoseFastLoop", "simulate_fast"]
 
 _F64 = np.dtype(np.float64)
 _C1 = (8,)  # the strides of a contiguous float64 vector
@@ -95,10 +97,15 @@ class FastLoop:
     compiled, ``"python"`` interpreted (same code). A program the kernel does not evaluate
     itself (not a PlaneEulerTurn or ConstantOrientation) runs the three documented calls.
 
+    Given a :class:`~manipquat.control.pose.PoseController`, ``FastLoop(m, ctrl)`` builds the
+    fused pose step instead (:class:`~manipquat.sim.fast_pose.PoseFastLoop`: the numbers of
+    ``end_link``, ``update``, ``pose_joint_accelerations``).
+
     Args:
         manipulator: the :class:`~manipquat.robot.Manipulator`.
-        controller: an OrientationController (scalar gains, measured mode), already reset
-            (e.g. ``controller.reset(t0, s.lam, s.omega_body)``).
+        controller: an OrientationController (scalar gains, measured mode) or a
+            PoseController, already reset (e.g. ``controller.reset(t0, s.lam,
+            s.omega_body)``).
         backend: ``"auto"``, ``"numba"`` (needs numba and a program the kernel evaluates) or
             ``"python"``.
 
@@ -109,6 +116,12 @@ class FastLoop:
         >>> loop = FastLoop(m, ctrl)
         >>> ddq = loop.step(t, q, dq, dt)
     """
+
+    def __new__(cls, manipulator: Any, controller: Any, backend: str = "auto") -> Any:
+        """A FastLoop, or the fused pose step for a PoseController (:class:`PoseFastLoop`)."""
+        if isinstance(controller, PoseController):
+            return PoseFastLoop(manipulator, controller, backend)  # not a FastLoop: no __init__
+        return super().__new__(cls)
 
     def __init__(self, manipulator: Any, controller: OrientationController, backend: str = "auto"):
         _check_controller(controller, "FastLoop")
@@ -150,7 +163,7 @@ class FastLoop:
         e = self.controller._engine
         if e is not self._engine:  # the controller rebuilt it (a new program): check again
             return self._rebind(e)(t, q, dq, dt)
-        ri, jw, djw = m._pinocchio_pass(q, dq)
+        _, ri, jw, djw, _ = m._pinocchio_pass(q, dq)
         ep = self._ep
         if ep is None:  # the first step: compile for these argument types
             ep = self._ep = entry_point(self._kernel, 0.0, 0.0, self._body, ri, jw, djw, m._W,

@@ -1,0 +1,226 @@
+"""The fused pose step ``FastLoop(m, pose_controller).step`` against the documented pose loop.
+
+Reference: the three documented calls ``end_link`` -> ``PoseController.update`` ->
+``pose_joint_accelerations`` on a second manipulator and controller built the same way, in the
+same closed loop (the joints integrated exactly under the held q̈). The fused step must give
+the same q̈ and leave the controller in the same state, bit for bit where both run the same
+compiled kernels, and raise, warn and recover as the three calls do.
+"""
+
+from __future__ import annotations
+
+import copy
+import pickle
+import threading
+import warnings
+
+import numpy as np
+import pytest
+
+from manipquat import Manipulator, PoseController
+from manipquat import quaternion as quat
+from manipquat.exceptions import (
+    ConfigError,
+    InvalidJointStateError,
+    InvalidTimeError,
+    RobotModelError,
+    SingularityWarning,
+)
+from manipquat.kernels._jit import HAVE_NUMBA
+from manipquat.programs.pose import PoseLine, PoseWaypoints
+from manipquat.sim.fast import FastLoop, PoseFastLoop
+
+BACKENDS = [
+    pytest.param("numba", marks=pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")),
+    "python",
+]
+Q_UR5 = np.array([0.1, -1.1, 1.6, -1.5, -1.3, 0.4])
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return Manipulator.from_example_robot_data("ur5")
+
+
+def _program(s, kind="line"):
+    """A pose program starting 20° and 6 cm off the tool (a line move, or waypoints)."""
+    turn = quat.from_axis_angle
+    start = quat.mul(turn([0.6, -0.3, 0.5], 0.35), s.lam)
+    goal = quat.mul(turn([0.0, 0.0, 1.0], 0.5), start)
+    p0, p1 = s.pos + [0.04, -0.03, 0.03], s.pos + [0.12, 0.04, -0.02]
+    if kind == "line":
+        return PoseLine(start, p0, goal, p1, 1.0)
+    mid = quat.mul(turn([1.0, 0.0, 0.0], 0.2), start)
+    pm = 0.5 * (p0 + p1) + [0.0, 0.0, 0.03]
+    return PoseWaypoints([(start, p0), (mid, pm), (goal, p1)], max_speed=0.3, max_accel=2.0,
+                         max_rate=1.0, max_ang_accel=4.0)  # fmt: skip
+
+
+def _pair(name, q0, kind="line", frame="body", backend="auto", **kw):
+    """(fused loop, manipulator, controller, manipulator and controller of the three calls)."""
+    out = []
+    for _ in range(2):
+        m = Manipulator.from_example_robot_data(name)
+        s = m.end_link(q0, np.zeros(m.nq))
+        c = PoseController(_program(s, kind), 8.0, 16.0, 10.0, 25.0, frame=frame, **kw)
+        c.reset(0.0, s.lam, s.pos, s.omega_body, s.v_body)
+        out += [m, c]
+    m1, c1, m2, c2 = out
+    return FastLoop(m1, c1, backend), m1, c1, m2, c2
+
+
+def _three_calls(m, c, t, q, dq, h):
+    s = m.end_link(q, dq)
+    cmd = c.update(t, s.lam, s.pos, s.omega_body, s.v_body, h)
+    return m.pose_joint_accelerations(q, dq, cmd), cmd
+
+
+def _hold(q, dq, ddq, h):
+    return q + h * dq + 0.5 * h * h * ddq, dq + h * ddq
+
+
+@pytest.mark.parametrize(
+    ("name", "kind", "frame"),
+    [("ur5", "line", "body"), ("ur5", "waypoints", "inertial"), ("panda", "line", "inertial")],
+)
+def test_fused_step_is_the_documented_loop(name, kind, frame):
+    """Closed loop over 0.4 s at 1 kHz: the same q̈, command and controller state, bit for bit.
+
+    UR5 with a program the kernel evaluates (line) and one evaluated in Python (waypoints),
+    body and inertial laws; Panda (n = 7: the posture in the null space, taken at the start).
+    """
+    m0 = Manipulator.from_example_robot_data(name)
+    q0 = Q_UR5 if name == "ur5" else m0.reference_q + 0.1
+    loop, m1, c1, m2, c2 = _pair(name, q0, kind, frame)
+    assert isinstance(loop, PoseFastLoop) and loop.backend == ("numba" if HAVE_NUMBA else "python")
+    h = 1e-3
+    qa, dqa = q0.copy(), np.zeros(m1.nq)
+    qb, dqb = qa.copy(), dqa.copy()
+    moved = 0.0
+    for i in range(400):
+        t = i * h
+        a = loop.step(t, qa, dqa, h)
+        b, cmd = _three_calls(m2, c2, t, qb, dqb, h)
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(loop.cmd, cmd)
+        qa, dqa = _hold(qa, dqa, a, h)
+        qb, dqb = _hold(qb, dqb, b, h)
+        moved = max(moved, float(np.abs(a).max()))
+    np.testing.assert_array_equal(c1.S, c2.S)
+    np.testing.assert_array_equal(c1.error, c2.error)
+    assert moved > 0.1  # the loop did work: the error was being corrected
+    # and the error shrank as the law says: ω0-free closed form within the sampled loop's error
+    assert np.abs(c1.error - c1.predicted_error(0.4)).max() < 1e-3
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_both_backends_give_the_three_calls(backend, ur5):
+    """The interpreted fused kernel and the compiled one: the documented loop's q̈ (1e-12)."""
+    loop, _m1, c1, m2, c2 = _pair("ur5", Q_UR5, backend=backend)
+    assert loop.backend == backend
+    h, q, dq = 1e-3, Q_UR5.copy(), np.full(6, 0.05)
+    for i in range(20):
+        a = loop.step(i * h, q, dq, h)
+        b, _ = _three_calls(m2, c2, i * h, q, dq, h)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+        q, dq = _hold(q, dq, a, h)
+    np.testing.assert_allclose(c1.S, c2.S, rtol=0, atol=1e-12)
+
+
+def test_refused_and_unusual_steps_take_the_three_calls(ur5):
+    """Time backwards: the update's InvalidTimeError, state untouched; a non-finite q: the
+    manipulator's error; lists for q, q̇ and an int time are taken; a controller not yet reset
+    is reset by the first step; acc_limit (Python-side limits) runs the three calls."""
+    loop, _m1, c1, m2, c2 = _pair("ur5", Q_UR5)
+    dq = np.zeros(6)
+    loop.step(0.0, Q_UR5, dq, 1e-3)
+    before = c1.S.copy()
+    with pytest.raises(InvalidTimeError):
+        loop.step(-1.0, Q_UR5, dq, 1e-3)
+    np.testing.assert_array_equal(c1.S, before)
+    bad = Q_UR5.copy()
+    bad[2] = np.nan
+    with pytest.raises(InvalidJointStateError):
+        loop.step(1e-3, bad, dq, 1e-3)
+    np.testing.assert_array_equal(c1.S, before)
+    a = loop.step(1, list(Q_UR5), [0.0] * 6, 1e-3)  # int time, lists
+    _three_calls(m2, c2, 0.0, Q_UR5, dq, 1e-3)
+    b, _ = _three_calls(m2, c2, 1, Q_UR5, dq, 1e-3)
+    np.testing.assert_array_equal(a, b)
+    # not reset: the first step resets (as update does)
+    m = Manipulator.from_example_robot_data("ur5")
+    s = m.end_link(Q_UR5, dq)
+    c = PoseController(_program(s), 8.0, 16.0, 10.0, 25.0)
+    fl = FastLoop(m, c)
+    assert np.isfinite(fl.step(0.0, Q_UR5, dq, 1e-3)).all() and c.initialized
+    # a limit the kernel does not apply: the three calls, the same numbers as the three calls
+    loop, _m1, c1, m2, c2 = _pair("ur5", Q_UR5, acc_limit=0.05)
+    for i in range(3):
+        a = loop.step(i * 1e-3, Q_UR5, dq, 1e-3)
+        b, _ = _three_calls(m2, c2, i * 1e-3, Q_UR5, dq, 1e-3)
+        np.testing.assert_array_equal(a, b)
+    assert np.linalg.norm(loop.cmd[3:]) <= 0.05 * (1 + 1e-12)
+
+
+def test_singular_step_is_damped_and_warned_once():
+    """UR5 wrist singular (q5 = 0): the fused step damps, flags and warns once, on the
+    caller's line, with the numbers of pose_joint_accelerations."""
+    q = np.array([0.0, -1.2, 1.5, -1.6, 0.0, 0.3])
+    loop, m1, _c1, m2, c2 = _pair("ur5", q)
+    dq = np.full(6, 0.1)
+    with pytest.warns(SingularityWarning, match="damped least squares") as rec:
+        a = loop.step(0.0, q, dq, 1e-3)
+    assert rec[0].filename == __file__
+    assert m1.last_damped
+    with pytest.warns(SingularityWarning):
+        b, _ = _three_calls(m2, c2, 0.0, q, dq, 1e-3)
+    np.testing.assert_array_equal(a, b)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once: not again while still singular
+        loop.step(1e-3, q, dq, 1e-3)
+
+
+def test_construction_errors_and_threads():
+    """A controller of another kind, an arm of fewer than 6 joints, another thread: our errors."""
+    w = Manipulator.from_example_robot_data(
+        "ur5", controlled_joints=["wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+    )
+    s = Manipulator.from_example_robot_data("ur5").end_link(Q_UR5, np.zeros(6))
+    c = PoseController(_program(s), 8.0, 16.0)
+    with pytest.raises(RobotModelError, match="at least 6"):
+        FastLoop(w, c)
+    with pytest.raises(ConfigError, match="PoseController"):
+        PoseFastLoop(w, object())  # type: ignore[arg-type]
+    loop, *_ = _pair("ur5", Q_UR5)
+    errors = []
+
+    def other():
+        try:
+            loop.step(0.0, Q_UR5, np.zeros(6), 1e-3)
+        except ConfigError as e:
+            errors.append(e)
+
+    th = threading.Thread(target=other)
+    th.start()
+    th.join()
+    assert len(errors) == 1
+
+
+def test_controller_arrays_stay_one_after_copies():
+    """S, P, G, PR are views of one array (the kernels' one argument), also in a copy or an
+    unpickled controller, which then runs on its own arrays with the original's numbers."""
+    m = Manipulator.from_example_robot_data("ur5")
+    s = m.end_link(Q_UR5, np.zeros(6))
+    c = PoseController(_program(s, "waypoints"), 8.0, 16.0, 10.0, 25.0)
+    c.reset(0.0, s.lam, s.pos, s.omega_body, s.v_body)
+    c.update(0.0, s.lam, s.pos, s.omega_body, s.v_body, 1e-3)
+    for i, make in enumerate((copy.deepcopy, lambda x: pickle.loads(pickle.dumps(x)))):
+        d = make(c)
+        assert not np.shares_memory(d._C, c._C)
+        for name in ("S", "P", "_G", "PR"):
+            assert np.shares_memory(getattr(d, name), d._C)
+        t = (i + 1) * 1e-3
+        a = c.update(t, s.lam, s.pos, s.omega_body, s.v_body, 1e-3)
+        b = d.update(t, s.lam, s.pos, s.omega_body, s.v_body, 1e-3)
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(c.S, d.S)
