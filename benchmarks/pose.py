@@ -9,6 +9,8 @@ Rows, interleaved round-robin in one run (``benchmarks.run.interleaved``):
   s.omega_body, s.v_body, dt); m.pose_joint_accelerations(q, dq, cmd)`` with the defaults
   (compiled kernels);
 * its parts: ``end_link``, ``end_link+pose_joint_accelerations``, ``PoseController.update``;
+* ``pose: FastLoop.step (fused)``: ``FastLoop(m, ctrl).step(t, q, dq, dt)``, the same numbers
+  (tests: bit for bit) in one Pinocchio call and one kernel call;
 * ``pose: orientation loop``: the documented orientation loop on the same arm, for scale.
 
 Run through ``python -m benchmarks.run`` (the rows ``pose: ...`` of the UR5 table), or alone:
@@ -37,6 +39,7 @@ def pose_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -> dict[
     from manipquat import quaternion as quat
     from manipquat.control.pose import PoseController
     from manipquat.programs.pose import PoseLine
+    from manipquat.sim.fast import FastLoop
 
     m = Manipulator.from_example_robot_data("ur5")
     q0 = m.reference_q + 0.1
@@ -48,13 +51,16 @@ def pose_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -> dict[
     ctrl.reset(0.0, s0.lam, s0.pos, s0.omega_body, s0.v_body)
     cu = PoseController(prog, 8.0, 16.0, 10.0, 25.0)
     cu.reset(0.0, s0.lam, s0.pos, s0.omega_body, s0.v_body)
+    cf = PoseController(prog, 8.0, 16.0, 10.0, 25.0)
+    cf.reset(0.0, s0.lam, s0.pos, s0.omega_body, s0.v_body)
+    fused = FastLoop(m, cf)
     co = OrientationController(prog.turn, 4.0, 8.0)
     co.reset(0.0, s0.lam, s0.omega_body)
     dt = 1e-3
     rng = np.random.default_rng(0)
     qs = [q0 + 1e-3 * rng.standard_normal(m.nq) for _ in range(512)]
     dqs = [dq0 + 1e-3 * rng.standard_normal(m.nq) for _ in range(512)]
-    st = {"i": 0, "t": 0.0, "tu": 0.0, "to": 0.0}
+    st = {"i": 0, "t": 0.0, "tu": 0.0, "to": 0.0, "tf": 0.0}
     cmd0 = np.array([0.1, 0.2, 0.3, 0.1, -0.2, 0.1])
 
     def nxt() -> tuple[Any, Any]:
@@ -67,6 +73,11 @@ def pose_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -> dict[
         st["t"] += dt
         cmd = ctrl.update(st["t"], s.lam, s.pos, s.omega_body, s.v_body, dt)
         m.pose_joint_accelerations(q, dq, cmd)
+
+    def fused_step() -> None:  # the same loop, fused
+        q, dq = nxt()
+        st["tf"] += dt
+        fused.step(st["tf"], q, dq, dt)
 
     def orientation_loop() -> None:  # the documented orientation loop, for scale
         q, dq = nxt()
@@ -107,10 +118,14 @@ def pose_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -> dict[
         "pose: end_link+pose_joint_accelerations": kin_and_map,
         "pose: PoseController.update": update,
         "pose: documented loop": pose_loop,
+        "pose: FastLoop.step (fused)": fused_step,
         "pose: orientation loop": orientation_loop,
     }
     res = interleaved(fns, n)
-    steady = {k: fns[k] for k in ("pose: bare_pinocchio", "pose: documented loop")}
+    steady = {
+        k: fns[k]
+        for k in ("pose: bare_pinocchio", "pose: documented loop", "pose: FastLoop.step (fused)")
+    }
     res.update({f"{k} [steady]": v for k, v in interleaved(steady, 20 * n, block=50).items()})
     return res
 
@@ -118,8 +133,13 @@ def pose_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -> dict[
 def pose_ratios(r: dict[str, Any]) -> dict[str, float]:
     """The pose loop over the bare Pinocchio calls, per call and in steady state."""
     loop, bare = "pose: documented loop", "pose: bare_pinocchio"
+    fused = "pose: FastLoop.step (fused)"
     steady = " [steady]"
     return {
+        "ur5: pose FastLoop.step / bare Pinocchio (pose)": r[fused]["median_us"]
+        / r[bare]["median_us"],
+        "ur5: pose FastLoop.step / bare Pinocchio (pose), steady": r[fused + steady]["median_us"]
+        / r[bare + steady]["median_us"],
         "ur5: pose loop / bare Pinocchio (pose)": r[loop]["median_us"] / r[bare]["median_us"],
         "ur5: pose loop / bare Pinocchio (pose), steady": r[loop + steady]["median_us"]
         / r[bare + steady]["median_us"],

@@ -57,6 +57,20 @@ def test_full_pose_example_follows_the_closed_form():
     assert float(m.group(1)) < 1.0
 
 
+def test_pose_loop_example_converges():
+    """The fused pose loop (``# README: pose loop``) on UR5: below 1 mm after 3 s, and the
+    sampled loop's deviation from the closed form (below 1e-4)."""
+    blocks = [b for b in _python_blocks() if b.startswith("# README: pose loop")]
+    assert len(blocks) == 1
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(blocks[0], "README-pose-loop", "exec"), {})
+    m = re.search(r"position error after 3 s: ([0-9.e+-]+) mm; from the closed form: "
+                  r"([0-9.e+-]+)", out.getvalue())  # fmt: skip
+    assert m, out.getvalue()
+    assert float(m.group(1)) < 1.0 and float(m.group(2)) < 1e-4
+
+
 def _marked(marker: str) -> str:
     blocks = [b for b in _python_blocks() if b.startswith(marker)]
     assert len(blocks) == 1, f"one README block starts with {marker!r}"
