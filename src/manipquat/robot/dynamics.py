@@ -33,7 +33,8 @@ from .._validate import FloatArray
 from ..exceptions import ConfigError, InvalidValueError
 from ..kernels import limits as _kl
 from ..kernels._jit import entry_point, select
-from .coords import check_finite, joint_vector
+from .coords import check_finite, joint_vector, numeric
+from .model import JointModel
 
 __all__ = ["RigidBodyDynamics", "effort_limits"]
 
@@ -51,6 +52,49 @@ def effort_limits(model: Any) -> FloatArray:
     return e
 
 
+def _shown(x: Any) -> str:
+    """``repr(x)`` on one line, at most 60 characters (for error messages)."""
+    r = " ".join(repr(x).split())
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _mass_scale(x: Any, names: tuple[str, ...]) -> FloatArray:
+    """``mass_scale`` as one factor per controlled joint, each finite and > 0."""
+    n = len(names)
+    real = (
+        not isinstance(x, (bool, np.bool_))
+        and numeric(x)
+        and np.asarray(x).dtype.kind in "fiu"  # no strings of digits, bools or objects
+    )
+    a = np.asarray(x, dtype=np.float64) if real else np.empty(0)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.shape != (n,) or not np.isfinite(a).all() or not (a > 0.0).all():
+        raise InvalidValueError(
+            f"mass_scale: expected a factor > 0 or {n} factors (one per controlled joint: "
+            f"{', '.join(names)}), got {_shown(x)}"
+        )
+    return a
+
+
+def _inertia(x: Any) -> FloatArray:
+    """``payload_inertia``: a finite, symmetric, positive semi-definite 3 x 3 matrix [kg m²]."""
+    a = v._to_float_array(x, "payload_inertia")
+    if a.shape != (3, 3):
+        raise InvalidValueError(
+            f"payload_inertia: expected a 3x3 matrix [kg m²], got shape {a.shape}"
+        )
+    if not np.isfinite(a).all():
+        raise InvalidValueError(f"payload_inertia: expected finite values, got {a.tolist()}")
+    size = float(np.abs(a).max())
+    if np.abs(a - a.T).max() > 1e-12 * size or np.linalg.eigvalsh(a).min() < -1e-12 * size:
+        raise InvalidValueError(
+            "payload_inertia: expected a symmetric positive semi-definite matrix (an "
+            f"inertia about the centre of mass) [kg m²], got {a.tolist()}"
+        )
+    return a
+
+
 class RigidBodyDynamics:
     """The joint-space dynamics M(q) q̈ + h(q, q̇) = τ of a manipulator's model.
 
@@ -65,6 +109,12 @@ class RigidBodyDynamics:
         mass_scale: a factor on the mass and rotational inertia of the body each controlled
             joint moves (a uniform density change), a scalar or one value per controlled
             joint, each > 0 (e.g. 0.8 to 1.2 for ±20 %).
+
+    Raises:
+        ConfigError: ``manipulator`` is not a :class:`~manipquat.robot.Manipulator`.
+        InvalidValueError, ShapeError: a perturbation that is not a number (a string, a
+            bool), non-finite, negative, of the wrong shape, or an inertia that is not
+            symmetric positive semi-definite; the message names the argument.
 
     Attributes:
         model: the Pinocchio model the dynamics run on (the manipulator's own model when
@@ -83,6 +133,10 @@ class RigidBodyDynamics:
         payload_inertia: Any = None,
         mass_scale: Any = 1.0,
     ) -> None:
+        if not isinstance(manipulator, JointModel):
+            raise ConfigError(
+                f"manipulator: expected a manipquat.Manipulator, got {type(manipulator).__name__}"
+            )
         m = manipulator
         base = m.model
         n = int(m.nq)
@@ -91,17 +145,15 @@ class RigidBodyDynamics:
         self._names: tuple[str, ...] = tuple(m.joint_names)
         self._coords = m._coords
         self._ident = bool(m._coords.identity)
-        mass = v.finite_float(payload_mass, "payload_mass", InvalidValueError)
+        try:  # the checks of _validate leave a string or a bool to TypeError: ours here
+            mass = v.finite_float(payload_mass, "payload_mass", InvalidValueError)
+            com = np.zeros(3) if payload_com is None else v.vec3_exact(payload_com, "payload_com")
+            rot = np.zeros((3, 3)) if payload_inertia is None else _inertia(payload_inertia)
+        except TypeError as exc:
+            raise InvalidValueError(str(exc)) from None
         if mass < 0.0:
             raise InvalidValueError(f"payload_mass: expected a mass >= 0 [kg], got {mass}")
-        scale = np.asarray(mass_scale, dtype=np.float64)
-        if scale.ndim == 0:
-            scale = np.full(n, float(scale))
-        if scale.shape != (n,) or not np.isfinite(scale).all() or not (scale > 0.0).all():
-            raise InvalidValueError(
-                f"mass_scale: expected a factor > 0 or {n} factors (one per controlled joint: "
-                f"{', '.join(self._names)}), got {np.asarray(mass_scale).tolist()}"
-            )
+        scale = _mass_scale(mass_scale, self._names)
         perturbed = mass > 0.0 or not np.all(scale == 1.0)
         self.model = pin.Model(base) if perturbed else base
         md = self.model
@@ -111,12 +163,6 @@ class RigidBodyDynamics:
                 ii = md.inertias[jid]
                 md.inertias[jid] = pin.Inertia(s * ii.mass, ii.lever, s * ii.inertia)
         if mass > 0.0:
-            com = np.zeros(3) if payload_com is None else v.vec3_exact(payload_com, "payload_com")
-            rot = np.zeros((3, 3)) if payload_inertia is None else np.array(payload_inertia, float)
-            if rot.shape != (3, 3) or not np.isfinite(rot).all():
-                raise InvalidValueError(
-                    f"payload_inertia: expected a finite 3x3 matrix [kg m²], got {rot.tolist()}"
-                )
             fr = md.frames[m.frame_id]
             load = fr.placement.act(pin.Inertia(mass, com, rot))
             jid = int(fr.parentJoint)
@@ -124,7 +170,7 @@ class RigidBodyDynamics:
         self.data = md.createData()
         self.effort_limit = effort_limits(md)
         self.last_limited = False
-        self._payload = (mass, None if payload_com is None else list(map(float, payload_com)))
+        self._payload = (mass, None if payload_com is None else com.tolist())
         self._scale = scale
         # the limits kernel scales a vector so that every |x_j| <= x_max,j: L = [τ_max, no
         # velocity, position or outward limit]

@@ -36,7 +36,7 @@ import numpy as np
 
 from .. import _validate as v
 from .._validate import FloatArray
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, InvalidTimeError, ManipQuatError
 from .plants import ManipulatorPlant, Measurement
 
 __all__ = ["DynamicsPlant", "Friction", "ModelMismatch", "TorqueChannel", "TorquePlant"]
@@ -57,16 +57,26 @@ class ModelMismatch:
     payload_com: tuple[float, float, float] = (0.0, 0.0, 0.0)
     mass_scale: float | tuple[float, ...] = 1.0
 
+    def __post_init__(self) -> None:
+        _set(self, "payload_mass", _number(self.payload_mass, "mismatch.payload_mass"))
+        com = _values(self.payload_com, "mismatch.payload_com", sign=None)
+        if not (isinstance(com, tuple) and len(com) == 3):
+            raise ConfigError(
+                f"mismatch.payload_com: expected 3 values (x, y, z) [m], got {self.payload_com!r}"
+            )
+        _set(self, "payload_com", com)
+        _set(self, "mass_scale", _values(self.mass_scale, "mismatch.mass_scale", sign=1))
+
     @classmethod
     def random(
         cls, n: int, spread: float = 0.2, seed: int = 0, payload_mass: float = 0.0,
         payload_com: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> ModelMismatch:  # fmt: skip
         """Link masses off by a uniform random factor in [1 − spread, 1 + spread] (seeded)."""
-        s = v.finite_float(spread, "spread", ConfigError)
-        if not 0.0 <= s < 1.0:
+        s = _number(spread, "spread")
+        if not s < 1.0:
             raise ConfigError(f"spread: expected a value in [0, 1), got {s}")
-        f = np.random.default_rng(seed).uniform(1.0 - s, 1.0 + s, int(n))
+        f = np.random.default_rng(_count(seed, "seed")).uniform(1.0 - s, 1.0 + s, _count(n, "n"))
         return cls(payload_mass, payload_com, tuple(float(x) for x in f))
 
 
@@ -84,6 +94,11 @@ class Friction:
     viscous: float | tuple[float, ...] = 0.0
     coulomb: float | tuple[float, ...] = 0.0
     smoothing: float = 1e-3
+
+    def __post_init__(self) -> None:
+        _set(self, "viscous", _values(self.viscous, "friction.viscous"))
+        _set(self, "coulomb", _values(self.coulomb, "friction.coulomb"))
+        _set(self, "smoothing", _number(self.smoothing, "friction.smoothing", sign=1))
 
 
 @dataclass(frozen=True)
@@ -106,6 +121,11 @@ class TorqueChannel:
     noise: float = 0.0
     resolution: float = 0.0
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("delay", "noise", "resolution"):
+            _set(self, name, _number(getattr(self, name), f"torque.{name}"))
+        _set(self, "seed", _count(self.seed, "torque.seed"))
 
     @property
     def active(self) -> bool:
@@ -147,10 +167,16 @@ class TorquePlant(ManipulatorPlant):
         torque_dt: float | None = None,
         gravity: bool = True,
     ) -> None:
+        if not all(hasattr(manipulator, a) for a in ("nq", "joint_names", "torques")):
+            raise ConfigError(
+                f"manipulator: expected a manipquat.Manipulator, got {type(manipulator).__name__}"
+            )
         super().__init__(manipulator)
         m = manipulator
         n = self.nv
         names = tuple(m.joint_names)
+        if not isinstance(gravity, (bool, np.bool_)):
+            raise ConfigError(f"gravity: expected True or False, got {gravity!r}")
         if friction is not None and not isinstance(friction, Friction):
             raise ConfigError(f"friction: expected a Friction or None, got {friction!r}")
         if torque is not None and not isinstance(torque, TorqueChannel):
@@ -160,14 +186,11 @@ class TorquePlant(ManipulatorPlant):
         if friction is not None:
             self._b = joint_factors(friction.viscous, n, names, "friction.viscous")
             self._tc = joint_factors(friction.coulomb, n, names, "friction.coulomb")
-            self._vs = v.positive_float(friction.smoothing, "friction.smoothing")
-        if torque is not None:
-            for name in ("delay", "noise", "resolution"):
-                x = v.finite_float(getattr(torque, name), f"torque.{name}", ConfigError)
-                if x < 0.0:
-                    raise ConfigError(f"torque.{name}: expected a value >= 0, got {x}")
+            self._vs = friction.smoothing  # > 0: checked by Friction
         self.torque = torque if torque is not None and torque.active else None
-        self.torque_dt = None if torque_dt is None else v.positive_time(torque_dt, "torque_dt")
+        self.torque_dt = None
+        if torque_dt is not None:
+            self.torque_dt = _number(torque_dt, "torque_dt", sign=1, exc=InvalidTimeError)
         self.gravity = bool(gravity)
         # the acceleration limit of the command alone (position and velocity limits act on
         # the realized q̈, in apply_limits)
@@ -375,6 +398,8 @@ class DynamicsPlant(TorquePlant):
             raise ConfigError(f"mismatch: expected a ModelMismatch or None, got {mismatch!r}")
         self.mismatch = mismatch
         mm = mismatch or ModelMismatch()
+        names = tuple(manipulator.joint_names)
+        joint_factors(mm.mass_scale, self.nv, names, "mismatch.mass_scale", sign=1)
         from ..robot.dynamics import RigidBodyDynamics  # here: importing manipquat stays light
 
         #: the true arm's dynamics (the manipulator's own model when there is no mismatch)
@@ -403,14 +428,49 @@ class DynamicsPlant(TorquePlant):
         return out
 
 
-def joint_factors(x: Any, n: int, names: Sequence[str], what: str) -> FloatArray:
-    """A scalar or one value per joint as a float vector (n,), each finite and >= 0."""
-    a = np.asarray(x, dtype=np.float64)
-    if a.ndim == 0:
-        a = np.full(n, float(a))
-    if a.shape != (n,) or not np.isfinite(a).all() or (a < 0.0).any():
+def joint_factors(x: Any, n: int, names: Sequence[str], what: str, *, sign: int = 0) -> FloatArray:
+    """A scalar or one value per joint as a float vector (n,), each finite and >= 0.
+
+    ``sign=1``: each > 0. Anything else raises a one-line :class:`ConfigError` naming ``what``.
+    """
+    vals = _values(x, what, sign=sign)
+    if isinstance(vals, float):
+        return np.full(n, vals)
+    if len(vals) != n:
         raise ConfigError(
-            f"{what}: expected a value >= 0 or {n} values (one per joint: {', '.join(names)}), "
-            f"got {np.asarray(x).tolist()}"
+            f"{what}: expected a value or {n} values (one per joint: {', '.join(names)}), "
+            f"got {len(vals)} values"
         )
-    return a
+    return np.array(vals)
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    """Store a checked value on a frozen dataclass."""
+    object.__setattr__(obj, name, value)
+
+
+def _number(
+    x: Any, what: str, *, sign: int | None = 0, exc: type[ManipQuatError] = ConfigError
+) -> float:
+    """A finite real number: >= 0 (``sign=0``), > 0 (``sign=1``) or any (``None``)."""
+    try:
+        val = v.finite_float(x, what, exc)
+    except TypeError as err:  # a string, a bool, None: ours, in one line
+        raise exc(str(err)) from None
+    if sign is not None and not (val > 0.0 if sign else val >= 0.0):
+        raise exc(f"{what}: expected a value {'> 0' if sign else '>= 0'}, got {val}")
+    return val
+
+
+def _values(x: Any, what: str, *, sign: int | None = 0) -> float | tuple[float, ...]:
+    """A number, or a flat sequence of numbers each checked by :func:`_number`."""
+    if isinstance(x, (list, tuple)) or (isinstance(x, np.ndarray) and x.ndim == 1):
+        return tuple(_number(e, f"{what}[{i}]", sign=sign) for i, e in enumerate(x))
+    return _number(x, what, sign=sign)
+
+
+def _count(x: Any, what: str) -> int:
+    """An integer >= 0 (a seed, a number of joints)."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)) or x < 0:
+        raise ConfigError(f"{what}: expected an integer >= 0, got {x!r}")
+    return int(x)
