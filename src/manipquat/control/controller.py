@@ -88,7 +88,10 @@ class OrientationController(Settings, ReferencePath):
             re-initializes |λ| = 1, ω0 = 0 and the program sign from the current
             error (at the next update; at once for the law's output), which restores the
             linear error law from that instant, and counts it. ``"off"`` raises instead
-            of producing such a command.
+            of producing such a command, and the controller never re-initializes itself:
+            a pause beyond ``max_time_gap`` and samples on which the gate would re-acquire
+            (``gate.reacquire_after``) raise as well and leave the state as it was (until
+            :meth:`reset`, or a sample that agrees with the prediction again).
         omega0_limit: runaway threshold [1/s]; default 10 (k/2 + √(l/2)).
         tensor_min: runaway threshold on |λ|, in (0, 1); default 1e-3.
         tensor_max: runaway threshold on |λ| from above, > 1 (``math.inf`` disables); default
@@ -103,7 +106,9 @@ class OrientationController(Settings, ReferencePath):
             measurement: when 3 samples in a row lie beyond the gap and agree with one
             another (increasing, each within max_time_gap of the one before; in tolerant
             mode valid), the first two are rejected and the third re-initializes the
-            controller there, counted and logged as a recovery; or call :meth:`reset`.
+            controller there, counted and logged as a recovery (a recovery in between
+            starts the run afresh; ``recovery="off"``: every such sample raises); or call
+            :meth:`reset`.
         eps_runaway: the |ε| [rad/s²] above which a law output is a runaway, not a command
             (no arm follows it; ``math.inf`` disables); default 1e5. ``recovery="reset"``
             re-initializes and evaluates the law again; ``"off"`` raises

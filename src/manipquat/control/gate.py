@@ -53,7 +53,9 @@ class MeasurementGate:
         max_consecutive: >= 1 rejections in a row before raising.
         reacquire_after: >= 1 agreeing valid rejected samples in a row before the gate
             re-acquires on the measurement (it must not exceed ``max_consecutive`` to take
-            effect), or ``None`` (never re-acquire).
+            effect), or ``None`` (never re-acquire). A controller with ``recovery="off"``
+            raises :class:`BadMeasurementError` there instead (it never re-initializes
+            itself).
     """
 
     max_attitude_jump: float = 0.5
@@ -143,14 +145,21 @@ class Reacquirer:
         self._lam = self._omega = None
 
     def observe(
-        self, gate: MeasurementGate, lam: FloatArray | None, omega: FloatArray, reason: str
+        self,
+        gate: MeasurementGate,
+        lam: FloatArray | None,
+        omega: FloatArray,
+        reason: str,
+        keep: bool = False,
     ) -> bool:
         """Count one rejected sample; True when the gate re-acquires on it (the run is cleared).
 
         Only a valid sample that jumped (``reason`` one of :data:`JUMP_REASONS`) counts: it
         extends the run when it agrees with the previous one within the gate's bounds
         (:meth:`MeasurementGate.check` with the previous sample as the prediction), and
-        starts a new run otherwise. Non-finite samples leave the run as it is.
+        starts a new run otherwise. Non-finite samples leave the run as it is. ``keep``: the
+        run is not cleared when it is complete (a caller that raises instead of
+        re-acquiring: every further agreeing sample returns True as well).
         """
         if gate.reacquire_after is None or reason not in JUMP_REASONS:
             return False
@@ -166,6 +175,7 @@ class Reacquirer:
         self._lam = None if lam_u is None else np.array(lam_u)
         self._omega = np.array(omega)
         if self.run >= gate.reacquire_after:
-            self.clear()
+            if not keep:
+                self.clear()
             return True
         return False

@@ -162,9 +162,7 @@ class Lifecycle:
         self.n_recoveries = 0
         self.consecutive_rejected = 0
         self.events = deque(maxlen=1000)
-        self._reacq = Reacquirer()
-        self._clock_run = []
-        self._clock_key = (math.nan, math.nan)
+        self._clear_runs()
         S = self.S
         S[lay.SATURATED] = S[lay.REJECTED] = S[lay.RECOVERED] = 0.0
         S[lay.MIN_TEN] = 1.0
@@ -173,9 +171,24 @@ class Lifecycle:
         S[lay.HOLD] = 0.0
         S[lay.REANCHOR] = 0.0  # the previous step was saturated or held: re-anchor when clean
 
+    def _clear_runs(self) -> None:
+        """Forget the runs of the clock's and the gate's re-acquisition.
+
+        New objects, not cleared ones: the snapshot a failing first update restores keeps
+        the old ones.
+        """
+        self._reacq = Reacquirer()
+        self._clock_run = []
+        self._clock_key = (math.nan, math.nan)
+
     def _recover(self, tf: float, lam_u: FloatArray, om: FloatArray, reason: str) -> None:
-        """Re-initialize |λ| = 1, ω0 = 0 (and the sign) from the current error, and log it."""
+        """Re-initialize |λ| = 1, ω0 = 0 (and the sign) from the current error, and log it.
+
+        The re-acquisition runs start afresh: samples from before the recovery (far ones of
+        the clock, rejected ones of the gate) never re-acquire after it.
+        """
         self._reinit(tf, lam_u, om)
+        self._clear_runs()
         self.n_recoveries += 1
         self.events.append((tf, "recovery", reason))
         _log.warning("controller recovery at t = %.6g s: %s", tf, reason)

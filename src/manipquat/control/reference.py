@@ -142,6 +142,9 @@ class ReferencePath(Lifecycle):
         clock_jump = False
         if initialized and S[lay.HOLD] != 0.0 and tf - t_last > self._max_time_gap:
             # (the first update after a reset may come at any later time)
+            if self._recovery == "off":  # it never re-initializes itself: no run is counted
+                why = "recovery='off' does not re-acquire the clock: call reset(t, lam)"
+                raise InvalidTimeError(self._far(tf, t_last, why))
             countable, valid = True, None
             if hold:  # only valid samples count towards re-acquiring the clock
                 countable, valid, _ = self._gate.check(lam_u if measured else None, om, None, None)
@@ -152,13 +155,8 @@ class ReferencePath(Lifecycle):
                 if valid is not None:
                     lam_u = valid
             else:
-                raise InvalidTimeError(
-                    f"t: the clock stepped {tf - t_last:.6g} s in one update (t = {tf} after "
-                    f"the previous sample at {t_last}), more than max_time_gap = "
-                    f"{self._max_time_gap:g} s: the sample is rejected and the state kept "
-                    f"({CLOCK_REACQUIRE_AFTER} samples in a row on the new clock re-acquire "
-                    "it; or call reset(t, lam))"
-                )
+                why = f"{CLOCK_REACQUIRE_AFTER} samples in a row on the new clock re-acquire it"
+                raise InvalidTimeError(self._far(tf, t_last, why + "; or call reset(t, lam)"))
         rejected = False
         if hold and not clock_jump:
             lam_u, om, rejected = self._screen(tf, lam_u, om)
@@ -176,7 +174,6 @@ class ReferencePath(Lifecycle):
         recovered = False
         if clock_jump:  # re-anchor on the new clock (a recovery at this update)
             self.consecutive_rejected = 0
-            self._reacq.clear()
             S[lay.PENDING] = lay.PENDING_CLOCK
         if S[lay.PENDING] != lay.PENDING_NONE:
             self._recover(tf, lam_u, om, self._pending_reason())
@@ -263,6 +260,14 @@ class ReferencePath(Lifecycle):
             S[lay.PEND_W0], S[lay.PEND_TEN] = w0_n, ten_n
         return Command._new(out.eps, self._frame)
 
+    def _far(self, tf: float, t_last: float, what_next: str) -> str:
+        """The message for a sample beyond max_time_gap, ending with what to do next."""
+        return (
+            f"t: the clock stepped {tf - t_last:.6g} s in one update (t = {tf} after the "
+            f"previous sample at {t_last}), more than max_time_gap = {self._max_time_gap:g} s: "
+            f"the sample is rejected and the state kept ({what_next})"
+        )
+
     def _clock_agrees(self, tf: float) -> bool:
         """Count a sample beyond max_time_gap; True when the clock is to be re-acquired.
 
@@ -328,11 +333,23 @@ class ReferencePath(Lifecycle):
             self.consecutive_rejected = 0
             self._reacq.clear()
             return (lam_ok if lam_ok is not None else lam), om, False  # type: ignore[return-value]
+        off = self._recovery == "off"
         if (
             lam_pred is not None
             and om_pred is not None
-            and self._reacq.observe(gate, lam if self._mode == "measured" else None, om, reason)
+            and self._reacq.observe(
+                gate, lam if self._mode == "measured" else None, om, reason, keep=off
+            )
         ):
+            if off:  # it never re-initializes itself: the drifted prediction is an error
+                raise BadMeasurementError(
+                    f"{self._reacq.run} measurements in a row agree with one another but not "
+                    f"with the prediction (last at t = {tf}: {reason}): recovery='off' does "
+                    "not re-acquire on them; call reset(t, lam), or use a gate with "
+                    "reacquire_after=None to hold the prediction instead",
+                    self._reacq.run,
+                    gate.reacquire_after or 0,
+                )
             # the prediction has drifted from a measurement stream that agrees with itself:
             # re-anchor on it (a recovery at this update, module docs of control.gate)
             n = self.consecutive_rejected
