@@ -7,6 +7,12 @@ reduced and the full model, and the geometry for display. Pinocchio calls:
 ``pin.buildReducedModel(model, joint_ids_to_lock, q_reference)`` when joints are locked,
 ``model.existFrame`` / ``model.getFrameId``, ``model.createData()``, and the geometry loaders
 of :mod:`.loading`.
+
+A model whose frames repeat a joint's name (Pinocchio then refuses to lock any joint) is
+reduced from a copy with the frame names of a loaded URDF (a link named as a joint becomes
+``<name>_link``); the end frame is the one its name means in the model given (the link's, as
+without locking), under its name in the reduced model. A repetition no rule renames is a
+:class:`~manipquat.exceptions.RobotModelError` that names the frames.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from ..exceptions import (
     RobotModelError,
 )
 from .coords import Coords, check_finite, joint_vector, numeric
-from .loading import frame_index, load_geometry
+from .loading import _rename_shared_joint_frames, frame_index, load_geometry
 
 __all__ = ["DEFAULT_ACCEL_LIMIT", "JointModel"]
 
@@ -36,6 +42,23 @@ DEFAULT_ACCEL_LIMIT = 50.0
 """Joint acceleration limit [rad/s² or m/s²] when none is given (URDF has none)."""
 
 _F64 = np.dtype(np.float64)
+
+
+def _unique_frame_names(model: Any) -> Any:
+    """``model``, or a copy of it whose repeated frame names are made unique.
+
+    Pinocchio's reduced-model builder refuses a model in which a frame before a joint's own
+    has the joint's name ("Several frames match the filter"). The copy gets the renaming a
+    URDF gets when it is loaded (:func:`~manipquat.robot.loading.load_model`: a link named
+    as a joint becomes ``<name>_link``, a fixed joint named as its link ``<name>_joint``);
+    the model given is not changed.
+    """
+    names = [str(f.name) for f in model.frames]
+    if len(set(names)) == len(names):
+        return model
+    out = pin.Model(model)
+    _rename_shared_joint_frames(out)
+    return out
 
 
 class JointModel:
@@ -92,15 +115,10 @@ class JointModel:
 
         # the reduced model
         if self.locked_joint_names:
-            lock_ids = [int(model.getJointId(n)) for n in self.locked_joint_names]
-            try:
-                self.model = pin.buildReducedModel(
-                    model, lock_ids, self._full.to_pin(self._full_ref)
-                )
-            except (ValueError, RuntimeError) as exc:
-                raise RobotModelError(
-                    f"{self.name}: Pinocchio cannot lock {list(self.locked_joint_names)}: {exc}"
-                ) from exc
+            unique = _unique_frame_names(model)
+            if model.existFrame(frame):  # the frame meant in the model given (frame_index)
+                frame = str(unique.frames[frame_index(model, frame)].name)
+            self.model = self._reduced(unique)
         else:
             self.model = model
         self.data = self.model.createData()
@@ -131,6 +149,26 @@ class JointModel:
         self._collision_model: Any = None
 
     # ------------------------------------------------------------------ construction helpers
+
+    def _reduced(self, model: Any) -> Any:
+        """``pin.buildReducedModel`` of ``model`` with the locked joints at the reference."""
+        lock_ids = [int(model.getJointId(n)) for n in self.locked_joint_names]
+        try:
+            return pin.buildReducedModel(model, lock_ids, self._full.to_pin(self._full_ref))
+        except (ValueError, RuntimeError) as exc:
+            head = f"{self.name or 'model'}: Pinocchio cannot lock {list(self.locked_joint_names)}"
+            names = [str(f.name) for f in model.frames]
+            repeated = sorted({n for n in names if names.count(n) > 1})
+            if not repeated:
+                raise RobotModelError(f"{head}: {exc}") from exc
+            kinds = "; ".join(
+                f"{n!r}: " + ", ".join(str(f.type) for f in model.frames if f.name == n)
+                for n in repeated
+            )
+            raise RobotModelError(
+                f"{head}: frames share a name ({kinds}); give each frame of the model a name of "
+                "its own"
+            ) from exc
 
     def _check_names(self, names: Sequence[str]) -> list[str]:
         if isinstance(names, str):
