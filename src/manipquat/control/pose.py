@@ -5,7 +5,8 @@ error M (or M*) obeys an exactly linear equation, whatever the program motion. I
 façade over its gains (:class:`~manipquat.paper.pose.PoseGains`), a packed state ``S``
 (:mod:`manipquat.kernels.pose_layout`: the dual tensor T = t + s t_s, W0 = ω0 + s v0, the program
 sign and the monitoring) and one update kernel chosen at construction
-(:func:`manipquat.kernels.pose_law.pose_update`, compiled by numba or interpreted). It reuses the
+(:func:`manipquat.kernels.pose_law.pose_update`, compiled by numba or interpreted); what the
+kernel refuses takes the checked path of :mod:`manipquat.control.pose_checks`. It reuses the
 orientation controller's sign rule (:func:`~manipquat.control.sign.choose_sign` on the real part,
 which is the orientation error), its health snapshot (:class:`ControllerHealth`) and its
 measurement gate (:class:`MeasurementGate`).
@@ -28,22 +29,17 @@ import numpy as np
 from .. import _validate as v
 from .. import quaternion as quat
 from .._validate import FloatArray
-from ..exceptions import (
-    BadMeasurementError,
-    ConfigError,
-    InvalidTimeError,
-    InvalidValueError,
-    ManipQuatError,
-    ShapeError,
-)
+from ..exceptions import ConfigError, InvalidValueError, ManipQuatError, ShapeError
 from ..kernels import pose_layout as lay
-from ..kernels.layout import BAD_INPUT, NONFINITE_STATE, OK, RECOVERY_DUE
+from ..kernels.layout import BAD_INPUT, NONFINITE_STATE, OK
 from ..paper import pose as pp
 from ..programs.motions import ConstantOrientation
 from ..programs.pose import PoseHold, PoseLine, PoseState
-from .engine import DT_MAX, OMEGA_MAX, _program_params
+from .engine import DT_MAX, _program_params
 from .gate import MeasurementGate
 from .health import ControllerHealth
+from .pose_checks import ACC_RUNAWAY, PoseChecks
+from .settings import EPS_RUNAWAY, MAX_TIME_GAP, TENSOR_MAX
 from .sign import choose_sign
 
 __all__ = ["PoseController"]
@@ -79,7 +75,7 @@ def _gains(k_rot: Any, l_rot: Any, k_pos: Any, l_pos: Any, K: Any, L: Any,
                               l_rot if l_pos is None else l_pos)  # fmt: skip
 
 
-class PoseController:
+class PoseController(PoseChecks):
     """The biquaternion pose controller (kinematic problem: the output is a screw rate).
 
     Args:
@@ -104,9 +100,31 @@ class PoseController:
         gate: the :class:`~manipquat.control.MeasurementGate` of the tolerant mode.
         max_position_jump: [m] bound of the tolerant mode on the position (default inf).
         recovery: ``"reset"`` (re-initialize T = 1, W0 = 0 and the sign when ω0 < −limit,
-            t < ``tensor_min`` or the state is non-finite) or ``"off"`` (raise instead).
+            t < ``tensor_min``, t > ``tensor_max``, the state is non-finite or the law's output
+            is above ``eps_runaway``/``acc_runaway``) or ``"off"`` (raise instead).
         omega0_limit: runaway threshold [1/s]; default 10 (k/2 + √(l/2)) of the real part.
-        tensor_min: runaway threshold on the real part of T, in (0, 1).
+        tensor_min: runaway threshold on the real part t of T, in (0, 1).
+        tensor_max: runaway threshold on t from above, > 1 (``math.inf`` disables); default 10.
+            The real part of the law is the orientation law: rate noise with mean |δω|² above
+            2 l_rot drives t without bound and the stiffness l/t in force fades
+            (docs/robustness.md §4); above it the controller recovers at the next update.
+        max_time_gap: the largest step t − t_last [s] the clock may take between updates
+            (``math.inf`` disables; the first update after a reset may come at any time);
+            default 1 s. A later t raises :class:`InvalidTimeError` and leaves the state
+            untouched; 3 samples in a row beyond it that agree with one another (increasing,
+            each within max_time_gap of the one before; in tolerant mode valid) re-acquire
+            the clock: the first two are rejected, the third re-initializes there (a recovery).
+        eps_runaway: the |ε| [rad/s²] above which a law output is a runaway, not a command;
+            default 1e5. acc_runaway: the same for |a| [m/s²]; default 1e5 (the linear
+            acceleration of eps_runaway at a lever arm of 1 m, about 10⁴ g). ``math.inf``
+            disables. ``recovery="reset"`` re-initializes and evaluates the law again (what
+            the measurements themselves ask for beyond the bound is scaled to it, flagged
+            saturated); ``"off"`` raises :class:`InvalidValueError`, the state untouched.
+
+    The measurements must have |ω| <= 1e4 rad/s (``OMEGA_MAX``), |v| <= 1e4 m/s
+    (:data:`~manipquat.control.pose_checks.V_MAX`) and |r| <= 1e6 m
+    (:data:`~manipquat.control.pose_checks.POS_MAX`): beyond them :meth:`update` raises
+    :class:`InvalidValueError` (the tolerant mode holds such a sample on the prediction).
 
     Example:
         >>> ctrl = PoseController(PoseLine(lam0, r0, lam1, r1, 2.0), 4.0, 8.0, 6.0, 18.0)
@@ -124,7 +142,10 @@ class PoseController:
                  on_bad_measurement: Literal["raise", "hold"] = "raise",
                  gate: MeasurementGate | None = None, max_position_jump: float = math.inf,
                  recovery: Literal["reset", "off"] = "reset",
-                 omega0_limit: float | None = None, tensor_min: float = 1e-3) -> None:  # fmt: skip
+                 omega0_limit: float | None = None, tensor_min: float = 1e-3,
+                 tensor_max: float = TENSOR_MAX, max_time_gap: float = MAX_TIME_GAP,
+                 eps_runaway: float = EPS_RUNAWAY,
+                 acc_runaway: float = ACC_RUNAWAY) -> None:  # fmt: skip
         from ..kernels import _jit
 
         v.program_and_frame(program, frame)
@@ -171,7 +192,8 @@ class PoseController:
         P[lay.P_BODY] = 1.0 if frame == "body" else 0.0
         P[lay.P_W0_LIMIT], P[lay.P_TEN_LIMIT] = self._omega0_limit, tm
         P[lay.P_RECOVERY] = 1.0 if recovery == "reset" else 0.0
-        P[lay.P_OMEGA_MAX], P[lay.P_DT_MAX] = OMEGA_MAX, DT_MAX
+        P[lay.P_DT_MAX] = DT_MAX
+        self._set_guards(tensor_max, max_time_gap, eps_runaway, acc_runaway)
         self.S[lay.T_LAST] = -math.inf
         self._out = np.zeros(10)
         #: the program the kernel evaluates itself (a line move or a hold), else None
@@ -289,6 +311,7 @@ class PoseController:
         self.n_recoveries = 0
         self.consecutive_rejected = 0
         self.events: deque[tuple[float, str, str]] = deque(maxlen=1000)
+        self._clock_run, self._clock_key = [], (math.nan, math.nan)
 
     def reset(self, t0: Any, lam: Any, pos: Any, omega_body: Any, v_body: Any) -> None:
         """Start at t0 with T = 1, W0 = 0 and choose the program sign once.
@@ -304,17 +327,6 @@ class PoseController:
         lam_u, p, om, vel = self._checked(lam, pos, omega_body, v_body)
         self._clear_monitor()
         self._reinit(tf, lam_u, p, om, vel)
-
-    def _checked(self, lam: Any, pos: Any, om: Any, vel: Any) -> tuple[FloatArray, ...]:
-        la = v.quat_exact(lam, "lam")
-        o = v.vec3_exact(om, "omega_body")
-        if not float(o @ o) <= OMEGA_MAX**2:
-            raise InvalidValueError(
-                f"omega_body: |ω| = {float(np.linalg.norm(o)):.6g} rad/s is outside the valid "
-                f"range [0, {OMEGA_MAX:g}] rad/s"
-            )
-        return (la / math.sqrt(float(la @ la)), v.vec3_exact(pos, "pos"), o,
-                v.vec3_exact(vel, "v_body"))  # fmt: skip
 
     def _reinit(self, tf: float, lam_u: FloatArray, p: FloatArray, om: FloatArray,
                 vel: FloatArray) -> None:  # fmt: skip
@@ -356,14 +368,19 @@ class PoseController:
             PR[lay.PR_START : lay.PR_DELTA] = ps.pos
             PR[lay.PR_DELTA :] = 0.0
 
-    def _step(self, t: Any, h: Any, lam: Any, p: Any, om: Any, vel: Any, out: Any) -> int:
-        """One kernel update (program evaluated by the kernel, or here at t, t + h/2, t + h)."""
+    def _step(self, t: Any, h: Any, lam: Any, p: Any, om: Any, vel: Any, out: Any,
+              P: Any = None) -> int:  # fmt: skip
+        """One kernel update (program evaluated by the kernel, or here at t, t + h/2, t + h).
+
+        ``P``: parameters in place of the controller's own (a copy with a guard lifted).
+        """
+        P = self.P if P is None else P
         if self._native is not None:
-            code: int = self._kernel_native(t, h, lam, p, om, vel, self.S, self.P, out, self._G,
+            code: int = self._kernel_native(t, h, lam, p, om, vel, self.S, P, out, self._G,
                                             self.PR)  # fmt: skip
             return code
         self._fill_program(t, h)
-        code = self._kernel(t, h, lam, p, om, vel, self.S, self.P, out, self._G)
+        code = self._kernel(t, h, lam, p, om, vel, self.S, P, out, self._G)
         return code
 
     def recover(self, t: Any, lam: Any, pos: Any, omega_body: Any, v_body: Any,
@@ -377,6 +394,7 @@ class PoseController:
     def _recover(self, tf: float, lam_u: FloatArray, p: FloatArray, om: FloatArray,
                  vel: FloatArray, reason: str) -> None:  # fmt: skip
         self._reinit(tf, lam_u, p, om, vel)
+        self._clock_run = []  # far samples from before a recovery never re-acquire after it
         self.S[lay.RECOVERED] = 1.0
         self.n_recoveries += 1
         self.events.append((tf, "recovery", reason))
@@ -417,9 +435,11 @@ class PoseController:
 
         Raises:
             InvalidTimeError, InvalidQuaternionError, ShapeError, InvalidValueError: a call
-                that is rejected (the state is left unchanged).
+                that is rejected (the state is left unchanged): a clock step beyond
+                ``max_time_gap``, |ω|, |v| or |r| out of range (class docs).
             BadMeasurementError: tolerant mode, too many rejected samples in a row.
-            ManipQuatError: a non-finite state with ``recovery="off"``.
+            InvalidValueError: with ``recovery="off"``, a non-finite law output or state, or
+                one above ``eps_runaway``/``acc_runaway`` (the state is left unchanged).
         """
         run = self._run
         if (
@@ -446,105 +466,6 @@ class PoseController:
                 return out
             # else: the checked path raises, recovers or rejects (S untouched)
         return self._update_checked(t, lam, pos, omega_body, v_body, dt)
-
-    def _update_checked(self, t: Any, lam: Any, pos: Any, omega_body: Any, v_body: Any,
-                        dt: Any) -> FloatArray:  # fmt: skip
-        """:meth:`update` with every input checked, the screening, limits and recoveries."""
-        tf = v.time(t, "t")
-        h = v.positive_time(dt, "dt")
-        if h > DT_MAX:
-            raise InvalidTimeError(f"dt: {h:.6g} s is outside the valid range (0, {DT_MAX:g}] s")
-        S = self.S
-        if S[lay.SIGN] != 0.0 and not tf >= S[lay.T_LAST] - 1e-9 * max(1.0, abs(S[lay.T_LAST])):
-            raise InvalidTimeError(f"t: {tf} s is before the last update at {S[lay.T_LAST]} s")
-        S[lay.RECOVERED] = 0.0  # the flag is this update's (the kernel path clears it too)
-        if self._on_bad == "hold" and self.initialized:
-            lam, pos, omega_body, v_body = self._screen(tf, lam, pos, omega_body, v_body)
-        lam_u, p, om, vel = self._checked(lam, pos, omega_body, v_body)
-        if S[lay.SIGN] == 0.0:
-            self._reinit(tf, lam_u, p, om, vel)
-        if not tf >= S[lay.T_LAST] - 1e-9 * max(1.0, abs(S[lay.T_LAST])):
-            raise InvalidTimeError(f"t: {tf} s is before the last update at {S[lay.T_LAST]} s")
-        if S[lay.PENDING] != 0.0:
-            self._recover(tf, lam_u, p, om, vel,
-                          f"runaway (ω0 = {S[lay.W0]:.4g}, t = {S[lay.TEN]:.4g})")  # fmt: skip
-        states_t = S[lay.TEN : lay.TEN + 4].copy()
-        rejected, recovered = S[lay.REJECTED], S[lay.RECOVERED]
-        out = np.zeros(6)
-        code = self._step(tf, h, lam_u, p, om, vel, out)
-        if code == NONFINITE_STATE:
-            if self._recovery == "off":
-                raise ManipQuatError(
-                    f"pose controller: the command or the state became non-finite at t = {tf} "
-                    "(recovery='off')"
-                )
-            self._recover(tf, lam_u, p, om, vel, "non-finite state")
-            states_t, recovered = S[lay.TEN : lay.TEN + 4].copy(), 1.0
-            code = self._step(tf, h, lam_u, p, om, vel, out)
-        if code not in (OK, RECOVERY_DUE):
-            raise ManipQuatError(f"pose controller: update failed at t = {tf} (code {code})")
-        S[lay.REJECTED], S[lay.RECOVERED] = rejected, recovered
-        saturated = self._saturate(out)
-        if saturated or rejected:
-            S[lay.REANCHOR] = 1.0
-        elif S[lay.REANCHOR] != 0.0:  # the first clean update after a saturated/held stretch
-            m, dm = pp.pose_error(self._frame, self.program_state(tf), lam_u, p, om, vel,
-                                  states_t[:2], states_t[2:])  # fmt: skip
-            S[lay.TA] = tf
-            S[lay.ERRA : lay.ERRA + 8], S[lay.DERRA : lay.DERRA + 8] = m, dm
-            S[lay.REANCHOR] = 0.0
-        return out
-
-    def _saturate(self, out: FloatArray) -> bool:
-        sat = False
-        for i, lim in enumerate(self._limits):
-            if lim is None:
-                continue
-            part = out[3 * i : 3 * i + 3]
-            n = math.sqrt(float(part @ part))
-            if n > lim:
-                out[3 * i : 3 * i + 3] = part * (lim / n * (1.0 - 2.0**-48))
-                sat = True
-        if sat:
-            self.S[lay.SATURATED] = 1.0
-            self.S[lay.CMD : lay.CMD + 6] = out
-            self.n_saturated += 1
-        return sat
-
-    def _screen(self, tf: float, lam: Any, pos: Any, om: Any, vel: Any) -> tuple[Any, ...]:
-        """Tolerant mode: the sample, or the prediction in its place (counted)."""
-        S = self.S
-        arrs = []
-        for x, n, name in ((lam, 4, "lam"), (pos, 3, "pos"), (om, 3, "omega_body"),
-                           (vel, 3, "v_body")):  # fmt: skip
-            a = v._to_float_array(x, name)
-            if a.shape != (n,):
-                raise ShapeError(name, f"shape ({n},)", a.shape)
-            arrs.append(a)
-        have = S[lay.HOLD] > 0.0
-        pr = S[lay.PRED : lay.PRED + 13]
-        ok, _, reason = self._gate.check(arrs[0], arrs[2], pr[:4] if have else None,
-                                         pr[7:10] if have else None)  # fmt: skip
-        if ok and not (np.isfinite(arrs[1]).all() and np.isfinite(arrs[3]).all()):
-            ok, reason = False, "non-finite position or velocity"
-        if ok and have and not float(np.linalg.norm(arrs[1] - pr[4:7])) <= self._max_pos_jump:
-            ok, reason = False, "position jump"
-        if ok:
-            self.consecutive_rejected = 0
-            S[lay.REJECTED] = 0.0
-            return tuple(arrs)
-        if not have:
-            raise InvalidValueError(f"measurement rejected ({reason}) and no prediction yet")
-        self.n_rejected += 1
-        self.consecutive_rejected += 1
-        self.events.append((tf, "rejected", reason))
-        if self.consecutive_rejected > self._gate.max_consecutive:
-            raise BadMeasurementError(
-                f"{self.consecutive_rejected} measurements rejected in a row (last: {reason})",
-                self.consecutive_rejected, self._gate.max_consecutive,
-            )
-        S[lay.REJECTED] = 1.0
-        return pr[:4].copy(), pr[4:7].copy(), pr[7:10].copy(), pr[10:13].copy()
 
     # ------------------------------------------------------------------ what it reports
 
@@ -691,7 +612,7 @@ class PoseController:
         ten, w0 = float(states[0]), float(states[2])
         if not np.isfinite(np.asarray(states, dtype=float)).all():
             return "non-finite state"
-        if w0 < -self._omega0_limit or ten < self.P[lay.P_TEN_LIMIT]:
+        if w0 < -self._omega0_limit or not self.P[lay.P_TEN_LIMIT] <= ten <= self.tensor_max:
             return f"runaway (ω0 = {w0:.4g}, t = {ten:.4g})"
         return None
 

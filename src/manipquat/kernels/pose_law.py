@@ -37,9 +37,11 @@ from .pose_layout import (
     HOLD,
     LAM,
     MIN_TEN,
+    P_ACC_RUNAWAY,
     P_BODY,
     P_DQ,
     P_DT_MAX,
+    P_EPS_RUNAWAY,
     P_KD,
     P_KP,
     P_KQ,
@@ -50,8 +52,12 @@ from .pose_layout import (
     P_LR,
     P_NATIVE,
     P_OMEGA_MAX,
+    P_POS_MAX,
     P_RECOVERY,
     P_TEN_LIMIT,
+    P_TEN_MAX,
+    P_TIME_GAP,
+    P_V_MAX,
     P_W0_LIMIT,
     PENDING,
     PRED,
@@ -344,22 +350,27 @@ def pose_update(t, h, lam, pos, om, vel, S, P, out, G):  # type: ignore[no-untyp
 
     Reads λ⁺ (4, any length and sign), r (3), ω_vX and v_vX (3 each, Pinocchio LOCAL) at t and
     the signed program G at t, t + h/2, t + h. Returns OK; RECOVERY_DUE when ω0 < −limit or
-    t < limit after the step (S[PENDING] is set); BAD_INPUT for a call the kernel refuses
-    (not reset, a recovery pending, a time or hold out of range, a rate beyond OMEGA_MAX);
-    NONFINITE_STATE for a non-finite command or state. S is untouched in the last two cases.
+    t is outside [P_TEN_LIMIT, P_TEN_MAX] after the step (S[PENDING] is set); BAD_INPUT for a
+    call the kernel refuses: not reset, a recovery pending, a time or hold out of range (a
+    clock step t − t_last above P_TIME_GAP after an update among them), |ω|, |v| or |r| beyond
+    P_OMEGA_MAX, P_V_MAX, P_POS_MAX, or a law output above P_EPS_RUNAWAY (|ε|) or
+    P_ACC_RUNAWAY (|a|), a runaway that ``out`` then holds; NONFINITE_STATE for a non-finite
+    command or state. S is untouched in the last two cases.
     """
-    om_max = P[P_OMEGA_MAX]
+    om_max, v_max, r_max = P[P_OMEGA_MAX], P[P_V_MAX], P[P_POS_MAX]
     n2 = lam[0] * lam[0] + lam[1] * lam[1] + lam[2] * lam[2] + lam[3] * lam[3]
     tl = S[T_LAST]
     if not (
         S[SIGN] != 0.0
         and S[PENDING] == 0.0
-        and math.isfinite(t + h + om[0] + om[1] + om[2] + vel[0] + vel[1] + vel[2])
-        and math.isfinite(pos[0] + pos[1] + pos[2])
+        and math.isfinite(t + h)
         and 1e-290 < n2 < 1e290
         and 0.0 < h <= P[P_DT_MAX]
         and om[0] * om[0] + om[1] * om[1] + om[2] * om[2] <= om_max * om_max
+        and vel[0] * vel[0] + vel[1] * vel[1] + vel[2] * vel[2] <= v_max * v_max
+        and pos[0] * pos[0] + pos[1] * pos[1] + pos[2] * pos[2] <= r_max * r_max
         and t >= tl - 1e-9 * max(1.0, abs(tl))
+        and (t - tl <= P[P_TIME_GAP] or S[HOLD] == 0.0)
     ):
         return BAD_INPUT
     Lp, W = _measured(lam, pos, om, vel, S[LAM], S[LAM + 1], S[LAM + 2], S[LAM + 3])
@@ -371,6 +382,12 @@ def pose_update(t, h, lam, pos, om, vel, S, P, out, G):  # type: ignore[no-untyp
     if not math.isfinite(fin):
         return NONFINITE_STATE
     E = (r[0], r[1], r[2], r[3], r[4], r[5])
+    for i in range(6):
+        out[i] = E[i]
+    e_max, a_max = P[P_EPS_RUNAWAY], P[P_ACC_RUNAWAY]
+    if not (E[0] * E[0] + E[1] * E[1] + E[2] * E[2] <= e_max * e_max
+            and E[3] * E[3] + E[4] * E[4] + E[5] * E[5] <= a_max * a_max):  # fmt: skip
+        return BAD_INPUT  # a runaway, not a command: the checked path recovers or raises
     k1 = _rates(tt, ts, w0, v0, r[6], r[7])
     y = rk4_hold(h, Lp, W, E, k1, (tt, ts, w0, v0), G, P)
     Ln = y[4]
@@ -384,7 +401,6 @@ def pose_update(t, h, lam, pos, om, vel, S, P, out, G):  # type: ignore[no-untyp
         S[ERR + i] = r[8 + i]
     for i in range(6):
         S[CMD + i] = E[i]
-        out[i] = E[i]
     # the prediction at t + h: λ⁺, r = 2 vect(λ_s∘λ̄), W + h E
     S[PRED], S[PRED + 1], S[PRED + 2], S[PRED + 3] = Ln[0], Ln[1], Ln[2], Ln[3]
     p = qmul(Ln[4], Ln[5], Ln[6], Ln[7], Ln[0], -Ln[1], -Ln[2], -Ln[3])
@@ -398,7 +414,9 @@ def pose_update(t, h, lam, pos, om, vel, S, P, out, G):  # type: ignore[no-untyp
     S[SATURATED] = 0.0
     S[REJECTED] = 0.0
     S[RECOVERED] = 0.0
-    if P[P_RECOVERY] > 0.5 and (y[2] < -P[P_W0_LIMIT] or y[0] < P[P_TEN_LIMIT]):
+    if P[P_RECOVERY] > 0.5 and (
+        y[2] < -P[P_W0_LIMIT] or y[0] < P[P_TEN_LIMIT] or y[0] > P[P_TEN_MAX]
+    ):
         S[PENDING] = 1.0
         return RECOVERY_DUE
     return OK

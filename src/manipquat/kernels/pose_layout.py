@@ -77,7 +77,18 @@ P_DT_MAX = 28
 #: 1: the kernels evaluate the program themselves from PR (a line move or a hold), 0: G is filled
 #: by the caller at t, t + h/2, t + h
 P_NATIVE = 29
-P_LEN = 30
+#: runaway threshold on the real part t of T from above (``tensor_max``)
+P_TEN_MAX = 30
+#: the largest step t − t_last the clock may take in one update [s] (``max_time_gap``)
+P_TIME_GAP = 31
+#: |ε| [rad/s²] and |a| [m/s²] above which a law output is a runaway, not a command
+#: (``eps_runaway``, ``acc_runaway``)
+P_EPS_RUNAWAY = 32
+P_ACC_RUNAWAY = 33
+#: the largest |v| [m/s] and |r| [m] of a measurement the kernels take (V_MAX, POS_MAX)
+P_V_MAX = 34
+P_POS_MAX = 35
+P_LEN = 36
 
 # ---- G ------------------------------------------------------------------------------------------
 G_STRIDE = 19
