@@ -15,6 +15,7 @@ result, so both backends report the same outcome.
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
 import types
 from collections.abc import Callable
@@ -52,6 +53,85 @@ HAVE_NUMBA: bool = numba is not None
 BACKENDS = ("auto", "numba", "python")
 
 _OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+#: the folder of the kernel modules: a compiled kernel depends on these files only
+KERNELS_DIR = os.path.dirname(os.path.abspath(__file__))
+
+
+def sources_stamp(folder: str = KERNELS_DIR) -> str:
+    """The sha256 of every ``*.py`` file of ``folder`` (names and contents, sorted by name).
+
+    numba's disk cache keys a compiled function on its own source file, but a kernel inlines
+    kernels of other modules: a cached one would survive a change of those. The kernels'
+    cache entries carry this stamp instead (:func:`_stamp_kernel_caches`), so a change of any
+    kernel module recompiles them all.
+    """
+    h = hashlib.sha256()
+    for name in sorted(os.listdir(folder)):
+        if name.endswith(".py"):
+            h.update(name.encode())
+            with open(os.path.join(folder, name), "rb") as f:
+                h.update(hashlib.sha256(f.read()).digest())
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=8)
+def _stamp_at(folder: str, stats: tuple[tuple[str, int, int], ...]) -> str:
+    return sources_stamp(folder)
+
+
+def _current_stamp() -> str:
+    """:func:`sources_stamp` of the kernels, hashed again only when a file's stat changes."""
+    stats = tuple(
+        (e.name, e.stat().st_mtime_ns, e.stat().st_size)
+        for e in sorted(os.scandir(KERNELS_DIR), key=lambda e: e.name)
+        if e.name.endswith(".py")
+    )
+    return _stamp_at(KERNELS_DIR, stats)
+
+
+def _stamp_kernel_caches() -> bool:
+    """Put the kernels' cache locators first in numba's list: the stamp is the kernels' one.
+
+    The same folders as numba's own locators (``NUMBA_CACHE_DIR``, the package's
+    ``__pycache__``, the user-wide cache), for the functions of :data:`KERNELS_DIR` only.
+    Returns False (numba's own caching, keyed per file) where numba's caching module does not
+    have the layout this relies on.
+    """
+    try:
+        from numba.core import caching
+    except ImportError:  # pragma: no cover - numba without its caching module
+        return False
+    def find(name: str) -> Any:  # numba >= 0.61 names them publicly, earlier ones with a "_"
+        return getattr(caching, name, None) or getattr(caching, "_" + name, None)
+
+    impl = find("CacheImpl")
+    names = ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")
+    bases = [find(n) for n in names]
+    classes = getattr(impl, "_locator_classes", None)
+    if not isinstance(classes, list) or any(b is None for b in bases):
+        return False  # pragma: no cover - another numba layout
+
+    class _Stamped:
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            if os.path.dirname(os.path.abspath(py_file)) != KERNELS_DIR:
+                return None
+            return super().from_function(py_func, py_file)  # type: ignore[misc]
+
+        def get_source_stamp(self) -> str:
+            return _current_stamp()
+
+    ours = [type(f"Kernels{b.__name__}", (_Stamped, b), {}) for b in bases]
+    if not any(getattr(c, "_manipquat", False) for c in classes):
+        for c in ours:
+            c._manipquat = True  # type: ignore[attr-defined]
+        classes[0:0] = ours
+    return True
+
+
+#: the kernels' disk cache is keyed on all kernel modules (False: numba's per-file keys)
+STAMPED_CACHE: bool = HAVE_NUMBA and _stamp_kernel_caches()
 
 
 def kernel(fn: Any = None, *, inline: bool = False, parallel: bool = False) -> Any:
