@@ -12,6 +12,9 @@ Rows, interleaved round-robin in one run (``benchmarks.run.interleaved``):
 * ``pose: FastLoop.step (fused)``: ``FastLoop(m, ctrl).step(t, q, dq, dt)``, the same numbers
   (tests: bit for bit) in one Pinocchio call and one kernel call;
 * ``pose: orientation loop``: the documented orientation loop on the same arm, for scale.
+* ``pose: PoseWaypoints.at``, ``pose: PoseLine.at``: one program evaluation from Python (a
+  controller on a waypoint program makes three per update; the line move is evaluated in the
+  kernel), from ``benchmarks/programs.py``.
 
 Run through ``python -m benchmarks.run`` (the rows ``pose: ...`` of the UR5 table), or alone:
 ``python -m benchmarks.pose``.
@@ -121,7 +124,12 @@ def pose_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -> dict[
         "pose: FastLoop.step (fused)": fused_step,
         "pose: orientation loop": orientation_loop,
     }
+    from benchmarks.programs import program_fns
+
     res = interleaved(fns, n)
+    programs = program_fns(s0.lam, s0.pos, prefix="pose: ")  # a group of their own
+    names = ("pose: PoseWaypoints.at", "pose: PoseLine.at")
+    res.update(interleaved({k: programs[k] for k in names}, n))
     steady = {
         k: fns[k]
         for k in ("pose: bare_pinocchio", "pose: documented loop", "pose: FastLoop.step (fused)")

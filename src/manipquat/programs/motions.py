@@ -56,6 +56,33 @@ def _rotate3(lam: FloatArray, w: FloatArray) -> FloatArray:
     return quat._to_matrix(lam) @ w
 
 
+#: a 3-vector as plain floats (the hot paths avoid numpy calls on (3,) and (4,) arrays, which
+#: cost ~1 µs each)
+Vec3f = tuple[float, float, float]
+Quatf = tuple[float, float, float, float]
+
+
+def _mul_f(p0: float, p1: float, p2: float, p3: float, q0: float, q1: float, q2: float,
+           q3: float) -> Quatf:  # fmt: skip
+    """P ∘ q (Hamilton) in plain floats."""
+    return (p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3,
+            p0 * q1 + p1 * q0 + p2 * q3 - p3 * q2,
+            p0 * q2 - p1 * q3 + p2 * q0 + p3 * q1,
+            p0 * q3 + p1 * q2 - p2 * q1 + p3 * q0)  # fmt: skip
+
+
+def _rotate_f(w: float, x: float, y: float, z: float, a: Sequence[float]) -> Vec3f:
+    """vect(q ∘ a ∘ q̄) for a unit q = (w, x, y, z), in plain floats (q̄: pass −x, −y, −z).
+
+    a' = a + w t + u × t with u = (x, y, z), t = 2 u × a.
+    """
+    a0, a1, a2 = a
+    t0, t1, t2 = 2.0 * (y * a2 - z * a1), 2.0 * (z * a0 - x * a2), 2.0 * (x * a1 - y * a0)
+    return (a0 + w * t0 + (y * t2 - z * t1),
+            a1 + w * t1 + (z * t0 - x * t2),
+            a2 + w * t2 + (x * t1 - y * t0))  # fmt: skip
+
+
 @dataclass(frozen=True)
 class ProgramState:
     """The program motion at one instant.
@@ -396,6 +423,11 @@ class RotationChain:
         axes: m axes n_i (each normalized), the i-th in the frame after factors < i.
         angles: m angle profiles, callables t -> (θ, θ', θ'').
         lam_const: constant leading factor λ_c (wxyz, normalized).
+
+    Attributes:
+        axes: the m unit axes (a tuple of read-only (3,) arrays).
+        angles: the m angle profiles (a tuple).
+        lam_const: λ_c (a read-only (4,) unit quaternion).
     """
 
     def __init__(
@@ -415,23 +447,43 @@ class RotationChain:
             if n < 1e-12:
                 raise InvalidValueError(f"axes[{i}]: a rotation axis must be non-zero")
             ax[i] = a / n
+            ax[i].setflags(write=False)
         for i, f in enumerate(angles):
             if not callable(f):
                 raise TypeError(f"angles[{i}]: expected a callable t -> (θ, θ', θ''), got {f!r}")
-        self.axes = ax
-        self.angles = list(angles)
-        self.lam_const = quat.normalize(v.quat_exact(lam_const, "lam_const"))
+        lam_c = quat.normalize(v.quat_exact(lam_const, "lam_const"))
+        lam_c.setflags(write=False)
+        self._axes, self._angles, self._lam_c = tuple(ax), tuple(angles), lam_c
+        # the same numbers as plain floats for the hot path (read once here, not per call)
+        lists = [a.tolist() for a in ax]
+        self._axes_f: tuple[Vec3f, ...] = tuple((a[0], a[1], a[2]) for a in lists)
+        w, x, y, z = lam_c.tolist()
+        self._lam_f: Quatf = (w, x, y, z)
+
+    @property
+    def axes(self) -> tuple[FloatArray, ...]:
+        """The m unit axes n_i (read-only)."""
+        return self._axes
+
+    @property
+    def angles(self) -> tuple[Callable[[float], tuple[float, float, float]], ...]:
+        """The m angle profiles t -> (θ, θ', θ'')."""
+        return self._angles
+
+    @property
+    def lam_const(self) -> FloatArray:
+        """The constant leading factor λ_c (read-only, unit)."""
+        return self._lam_c
 
     def at(self, t: float) -> ProgramState:
         """Program state at t [s]."""
-        t = v.time(t)
-        lam = self.lam_const.copy()
-        wz = np.zeros(3)
-        ez = np.zeros(3)
+        if t.__class__ is not float or not math.isfinite(t):
+            t = v.time(t)
         vals = []
-        for i, f in enumerate(self.angles):
+        for i, f in enumerate(self._angles):
             try:
-                th, dth, ddth = (float(x) for x in f(t))
+                th, dth, ddth = f(t)
+                th, dth, ddth = float(th), float(dth), float(ddth)
             except ManipQuatError:
                 raise
             except Exception as exc:
@@ -446,25 +498,45 @@ class RotationChain:
                     f"({th}, {dth}, {ddth}) at t={t}"
                 )
             vals.append((th, dth, ddth))
-        factors = []
-        for n, (th, _, _) in zip(self.axes, vals, strict=True):
+        lam, wz, ez = self._rates(vals)
+        w, x, y, z = lam
+        buf = np.array((w, x, y, z, *wz, *ez, *_rotate_f(w, x, y, z, wz),
+                        *_rotate_f(w, x, y, z, ez)))  # fmt: skip
+        return ProgramState._trusted(buf[:4], buf[4:7], buf[7:10], buf[10:13], buf[13:], t)
+
+    def _rates(self, vals: Sequence[tuple[float, float, float]]) -> tuple[Quatf, Vec3f, Vec3f]:
+        """(λ°, ω°_Z, ε°_Z) in plain floats from the m checked (θ_i, θ_i', θ_i'').
+
+        The hot path of :meth:`at` (and of the waypoint programs, which evaluate their angles
+        themselves): scalar arithmetic, one backward pass over the factors that builds the
+        tails P_i as quaternions, n_b = C_iᵀ n_i = vect(P̄_i ∘ n_i ∘ P_i), and at the end
+        λ° = λ_c ∘ P_0 (normalized).
+        """
+        axes = self._axes_f
+        last = len(axes) - 1
+        n0, n1, n2 = axes[last]
+        th, dth, ddth = vals[last]
+        sh = math.sin(0.5 * th)
+        pw, px, py, pz = math.cos(0.5 * th), n0 * sh, n1 * sh, n2 * sh  # the tail P = q_m
+        o0, o1, o2 = n0 * dth, n1 * dth, n2 * dth  # ω of the tail (on Z)
+        e0, e1, e2 = n0 * ddth, n1 * ddth, n2 * ddth
+        for i in range(last - 1, -1, -1):
+            n = axes[i]
+            b0, b1, b2 = _rotate_f(pw, -px, -py, -pz, n)  # C_iᵀ n_i
+            th, dth, ddth = vals[i]
+            e0 += b0 * ddth - (o1 * b2 - o2 * b1) * dth  # ε += n_b θ'' − w × n_b θ'
+            e1 += b1 * ddth - (o2 * b0 - o0 * b2) * dth
+            e2 += b2 * ddth - (o0 * b1 - o1 * b0) * dth
+            o0 += b0 * dth
+            o1 += b1 * dth
+            o2 += b2 * dth
             sh = math.sin(0.5 * th)
-            q = np.array((math.cos(0.5 * th), n[0] * sh, n[1] * sh, n[2] * sh))
-            factors.append(q)
-            lam = quat._mul1(lam, q)
-        # Backward recursion over the tail P_i = q_{i+1} ... q_m.
-        tail = np.eye(3)  # C_i for the current i (starts with the empty tail)
-        w_tail = np.zeros(3)
-        for i in range(len(factors) - 1, -1, -1):
-            n_b = tail.T @ self.axes[i]
-            _, dth, ddth = vals[i]
-            ez += n_b * ddth - quat._cross1(w_tail, n_b) * dth
-            wz += n_b * dth
-            w_tail = wz.copy()
-            tail = quat._matrix1(factors[i]) @ tail
-        lam = lam / math.sqrt(float(lam @ lam))
-        r = quat._matrix1(lam)
-        return ProgramState._trusted(lam, wz, ez, r @ wz, r @ ez, t)
+            q0, q1, q2, q3 = math.cos(0.5 * th), n[0] * sh, n[1] * sh, n[2] * sh
+            pw, px, py, pz = _mul_f(q0, q1, q2, q3, pw, px, py, pz)  # P ← q_i ∘ P
+        w, x, y, z = self._lam_f
+        w, x, y, z = _mul_f(w, x, y, z, pw, px, py, pz)  # λ° = λ_c ∘ P
+        n2 = math.sqrt(w * w + x * x + y * y + z * z)
+        return (w / n2, x / n2, y / n2, z / n2), (o0, o1, o2), (e0, e1, e2)
 
 
 def precessing_spin(

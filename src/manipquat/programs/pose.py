@@ -34,7 +34,7 @@ from .. import dualquat as dq
 from .. import quaternion as quat
 from .._validate import FloatArray
 from ..exceptions import InvalidTimeError, InvalidValueError, ShapeError
-from .motions import PlaneEulerTurn, ProgramState, RotationChain
+from .motions import PlaneEulerTurn, ProgramState, RotationChain, _rotate_f
 
 __all__ = ["PoseHold", "PoseLine", "PoseProgram", "PoseSamples", "PoseState", "PoseWaypoints"]
 
@@ -133,10 +133,25 @@ class PoseProgram(Protocol):
 def _state(t: float, lam: FloatArray, pos: FloatArray, omega: FloatArray, eps: FloatArray,
            dpos: FloatArray, ddpos: FloatArray) -> PoseState:  # fmt: skip
     """The PoseState of orientation λ (ω, ε on program axes) and origin r, r', r'' (base)."""
-    rt = quat._matrix1(lam).T
-    vb = rt @ dpos
-    ab = rt @ ddpos - quat._cross1(omega, vb)  # d/dt (Rᵀ r') = Rᵀ r'' − ω × Rᵀ r'
-    return PoseState._trusted(lam, pos, omega, vb, eps, ab, t)
+    return _state_f(t, lam.tolist(), pos.tolist(), omega.tolist(), eps.tolist(), dpos.tolist(),
+                    ddpos.tolist())  # fmt: skip
+
+
+def _state_f(t: float, lam: Sequence[float], pos: Sequence[float], omega: Sequence[float],
+             eps: Sequence[float], dpos: Sequence[float],
+             ddpos: Sequence[float]) -> PoseState:  # fmt: skip
+    """:func:`_state` from plain floats (the hot path: no numpy call on a (3,) array)."""
+    w, x, y, z = lam
+    v0, v1, v2 = _rotate_f(w, -x, -y, -z, dpos)  # R°ᵀ r'
+    a0, a1, a2 = _rotate_f(w, -x, -y, -z, ddpos)
+    o0, o1, o2 = omega
+    p0, p1, p2 = pos
+    e0, e1, e2 = eps
+    # a°_Z = d/dt (Rᵀ r') = Rᵀ r'' − ω × Rᵀ r'
+    buf = np.array((w, x, y, z, p0, p1, p2, o0, o1, o2, v0, v1, v2, e0, e1, e2,
+                    a0 - (o1 * v2 - o2 * v1), a1 - (o2 * v0 - o0 * v2),
+                    a2 - (o0 * v1 - o1 * v0)))  # fmt: skip
+    return PoseState._trusted(buf[:4], buf[4:7], buf[7:10], buf[10:13], buf[13:16], buf[16:], t)
 
 
 class PoseHold:
@@ -274,22 +289,37 @@ def _quintic_coefficients(y0: FloatArray, v0: FloatArray, a0: FloatArray, y1: Fl
                      -15.0 * y + 7.0 * dy - ddy, 6.0 * y - 3.0 * dy + 0.5 * ddy))  # fmt: skip
 
 
+_Channel = tuple[float, ...]
+
+
+def _channel(coefficients: FloatArray, h: float) -> _Channel:
+    """The 15 floats of one quintic Σ c_k τ^k on a segment of duration h [s] (:func:`_channels`).
+
+    The c_k, then the coefficients of its time derivatives, k c_k / h and k (k − 1) c_k / h².
+    """
+    c0, c1, c2, c3, c4, c5 = coefficients.tolist()
+    hh = h * h
+    return (c0, c1, c2, c3, c4, c5, c1 / h, 2.0 * c2 / h, 3.0 * c3 / h, 4.0 * c4 / h,
+            5.0 * c5 / h, 2.0 * c2 / hh, 6.0 * c3 / hh, 12.0 * c4 / hh, 20.0 * c5 / hh)  # fmt: skip
+
+
+def _channels(channels: Sequence[_Channel], x: float) -> list[tuple[float, float, float]]:
+    """(y, dy/dt, d²y/dt²) of each channel's quintic at τ = x (Horner)."""
+    return [(a0 + x * (a1 + x * (a2 + x * (a3 + x * (a4 + x * a5)))),
+             b1 + x * (b2 + x * (b3 + x * (b4 + x * b5))), e2 + x * (e3 + x * (e4 + x * e5)))
+            for a0, a1, a2, a3, a4, a5, b1, b2, b3, b4, b5, e2, e3, e4, e5 in channels]  # fmt: skip
+
+
 class _Quintic:
     """One channel of a segment as an angle profile t -> (θ, θ', θ'') (for RotationChain)."""
 
     __slots__ = ("c", "h", "t0")
 
     def __init__(self, coefficients: FloatArray, t0: float, h: float) -> None:
-        self.c, self.t0, self.h = [float(x) for x in coefficients], t0, h
+        self.c, self.t0, self.h = (_channel(coefficients, h),), t0, h
 
     def __call__(self, t: float) -> tuple[float, float, float]:
-        c0, c1, c2, c3, c4, c5 = self.c
-        h = self.h
-        x = min(max((t - self.t0) / h, 0.0), 1.0)
-        val = c0 + x * (c1 + x * (c2 + x * (c3 + x * (c4 + x * c5))))
-        d1 = c1 + x * (2.0 * c2 + x * (3.0 * c3 + x * (4.0 * c4 + x * 5.0 * c5)))
-        d2 = 2.0 * c2 + x * (6.0 * c3 + x * (12.0 * c4 + x * 20.0 * c5))
-        return val, d1 / h, d2 / (h * h)
+        return _channels(self.c, min(max((t - self.t0) / self.h, 0.0), 1.0))[0]
 
 
 class _Blend:
@@ -314,16 +344,19 @@ class _Blend:
         w = (h[:-1] + h[1:])[:, None]
         vel[1:-1] = (h[1:, None] * d[:-1] + h[:-1, None] * d[1:]) / w
         acc[1:-1] = 2.0 * (d[1:] - d[:-1]) / w
-        self.segments: list[tuple[FloatArray, RotationChain]] = []
+        # per segment: start, duration, the channels (3 of the position, then the angles of the
+        # increments that move) and the chain of those increments
+        self.segments: list[tuple[float, float, list[_Channel], RotationChain]] = []
         for i in range(n):
             c = _quintic_coefficients(data[i], vel[i], acc[i], data[i + 1], vel[i + 1],
                                       acc[i + 1], float(h[i]))  # fmt: skip
             ks = [k for k in (i, i + 1, i + 2) if 1 <= k <= n]  # the increments that move
+            ang = [c[:, 2 + k] * angles[k - 1] for k in ks]
             chain = RotationChain([axes[k - 1] for k in ks],
-                                  [_Quintic(c[:, 2 + k] * angles[k - 1], float(times[i]),
-                                            float(h[i])) for k in ks],
+                                  [_Quintic(a, float(times[i]), float(h[i])) for a in ang],
                                   lam_const=lams[max(i - 1, 0)])  # fmt: skip
-            self.segments.append((c[:, :3], chain))
+            chans = [_channel(a, float(h[i])) for a in [*c[:, :3].T, *ang]]
+            self.segments.append((self.knots[i], self.knots[i + 1] - self.knots[i], chans, chain))
         held = [np.array(x) for x in (lams[0], pos[0], lams[-1], pos[-1], _Z3)]
         for x in held:
             x.setflags(write=False)
@@ -331,25 +364,17 @@ class _Blend:
         self.rest = held[4]
 
     def at(self, t: float) -> PoseState:
-        tf = v.time(t)
+        tf = t if t.__class__ is float and math.isfinite(t) else v.time(t)
         if not self.t0 < tf < self.t_end:
             lam, pos = self.ends[tf > self.t0]
             z = self.rest
             return PoseState._trusted(lam, pos, z, z, z, z, tf)
         i = min(bisect.bisect_right(self.knots, tf) - 1, len(self.segments) - 1)
-        c, chain = self.segments[i]
-        t_i = self.knots[i]
-        h = self.knots[i + 1] - t_i
-        x = (tf - t_i) / h
-        x2 = x * x
-        basis = np.array(((1.0, x, x2, x2 * x, x2 * x2, x2 * x2 * x),
-                          (0.0, 1.0 / h, 2.0 * x / h, 3.0 * x2 / h, 4.0 * x2 * x / h,
-                           5.0 * x2 * x2 / h),
-                          (0.0, 0.0, 2.0 / h**2, 6.0 * x / h**2, 12.0 * x2 / h**2,
-                           20.0 * x2 * x / h**2)))  # fmt: skip
-        p, dp, ddp = basis @ c
-        ps = chain.at(tf)
-        return _state(tf, ps.lam, p, ps.omega_body, ps.eps_body, dp, ddp)
+        t_i, h, chans, chain = self.segments[i]
+        vals = _channels(chans, (tf - t_i) / h)
+        (p0, v0, a0), (p1, v1, a1), (p2, v2, a2) = vals[:3]
+        q, omega, eps = chain._rates(vals[3:])  # the angles: finite by construction
+        return _state_f(tf, q, (p0, p1, p2), omega, eps, (v0, v1, v2), (a0, a1, a2))
 
 
 class _Legs:
