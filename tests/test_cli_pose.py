@@ -1,7 +1,8 @@
 """The pose and dynamics options of the command line keep their promises.
 
-``manipquat demo --task pose`` honours the options that mean something for a pose run and
-refuses the others in one line (exit 2); ``manipquat compare --task pose`` takes --dynamics
+``manipquat demo --task pose`` honours the options that mean something for a pose run (it runs
+the sampled loop at 1/dt by default, the continuous one with --mode continuous) and refuses the
+others in one line (exit 2); ``manipquat compare --task pose`` takes --dynamics
 and follows the command line's output rules; the orientation demo says when a run has not
 settled. References: the options themselves (gains, initial errors, the plant named in the
 saved run), the run's own pose (for the plot's closed form), the files on disk.
@@ -66,7 +67,7 @@ def test_pose_demo_honours_dynamics(tmp_path, capsys, dynamics, plant):
     (the kinematic run names plain "ur5"), and the error still follows its closed form."""
     if dynamics == "mujoco":
         pytest.importorskip("mujoco")
-    code, npz = _pose_demo(tmp_path, "--dynamics", dynamics)
+    code, npz = _pose_demo(tmp_path, "--dynamics", dynamics, "--mode", "continuous")
     out = capsys.readouterr().out
     assert code == 0
     run = PoseSimResult.load(npz)
@@ -77,10 +78,31 @@ def test_pose_demo_honours_dynamics(tmp_path, capsys, dynamics, plant):
     assert PoseSimResult.load(npz).meta["plant"] == "ur5"
 
 
+def test_pose_demo_runs_the_sampled_loop_by_default(tmp_path, capsys):
+    """Without --mode the demo runs the controller every --dt with its command held: the saved
+    run says so, the first line says "sampled at 250 Hz", and its deviation from the closed form
+    is first order in dt (halving dt halves it, within 2 ± 0.3); --mode continuous follows the
+    closed form to 1e-9 and says "continuous loop"."""
+    dev = []
+    for dt in ("0.004", "0.002"):
+        code = app.main(["demo", "--task", "pose", "--no-browser", "--duration", "0.2", "--dt",
+                         dt, "--out", str(tmp_path / "run.npz"), "--force"])  # fmt: skip
+        first = capsys.readouterr().out.splitlines()[0]
+        assert code == 0
+        run = PoseSimResult.load(tmp_path / "run.npz")
+        assert run.meta["mode"] == "sampled" and run.meta["control_dt"] == pytest.approx(float(dt))
+        assert f"sampled at {1.0 / float(dt):g} Hz, command held" in first
+        dev.append(run.deviation())
+    assert dev[0] / dev[1] == pytest.approx(2.0, abs=0.3)
+    code, npz = _pose_demo(tmp_path, "--mode", "continuous", "--force")
+    assert code == 0 and "continuous loop" in capsys.readouterr().out.splitlines()[0]
+    cont = PoseSimResult.load(npz)
+    assert cont.meta["mode"] == "continuous" and cont.deviation() < 1e-9 < dev[0]
+
+
 @pytest.mark.parametrize(
     "args, words",
     [
-        (["--mode", "sampled"], "a pose run is continuous"),
         (["--program", "spin"], "choose turn or hold"),
     ],
 )
@@ -104,7 +126,9 @@ def test_pose_plot_draws_the_run_against_its_closed_form(tmp_path):
     """The plot's curves are the run's error angle and |Δr|, and their closed form; that
     closed form, taken from the recorded error itself instead, gives back the run's pose."""
     pytest.importorskip("matplotlib")
-    run, _, _ = pose_demo.run_pose_demo("ur5", frame="inertial", duration=0.4, dt=4e-3)
+    run, _, _ = pose_demo.run_pose_demo(
+        "ur5", frame="inertial", duration=0.4, dt=4e-3, mode="continuous"
+    )
     ang = quat.angle(quat.mul(run.lam, quat.conj(run.lam_prog)))
     dr = np.linalg.norm(run.position_error, axis=1)
     same = replace(run, predicted=run.pose_error)

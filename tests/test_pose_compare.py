@@ -88,11 +88,13 @@ def test_compare_command_dispatches_the_pose_task(capsys):
 
 
 def test_pose_demo_command(tmp_path, capsys):
-    """``manipquat demo --task pose`` on UR5 prints the summary and writes the run and replay."""
+    """``manipquat demo --task pose`` on UR5 prints the summary and writes the run and replay
+    (the continuous loop: the closed form to 1e-8; the default sampled loop: test_cli_pose)."""
     pytest.importorskip("meshcat")
     html, npz = tmp_path / "pose.html", tmp_path / "pose.npz"
     code = app.main(["demo", "--task", "pose", "--no-browser", "--duration", "0.4",
-                     "--dt", "0.004", "--html", str(html), "--out", str(npz)])  # fmt: skip
+                     "--dt", "0.004", "--mode", "continuous", "--html", str(html),
+                     "--out", str(npz)])  # fmt: skip
     out = capsys.readouterr().out
     assert code == 0
     assert "max |M − closed form|" in out

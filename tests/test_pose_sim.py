@@ -133,8 +133,8 @@ def test_pose_options_are_checked():
     """Options a pose run does not have, and an arm with fewer than 6 joints, are refused."""
     m = Manipulator.from_example_robot_data("ur5")
     ctrl = PoseController(_program(m, Q0["ur5"]), *GAINS)
-    with pytest.raises(ConfigError, match="continuous"):
-        simulate(m, ctrl, Q0["ur5"], duration=0.1, mode="sampled")
+    with pytest.raises(ConfigError, match="mode"):
+        simulate(m, ctrl, Q0["ur5"], duration=0.1, mode="stepped")
     w = Manipulator.from_example_robot_data(
         "ur5", controlled_joints=["wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
     )

@@ -483,7 +483,7 @@ def _demo_parser(sub: Any, fmt: Any) -> argparse.ArgumentParser:
         choices=["sampled", "continuous"],
         help="sampled: the controller every dt, its command held, on the fused engine "
         "(default); continuous: the law inside every RK4 stage, the loop the paper analyses "
-        "(slower; follows the closed form to ~1e-14). A pose run is always continuous",
+        "(slower; follows the closed form to ~1e-14); the same for --task pose",
     )
     add(
         "--dynamics",

@@ -5,9 +5,12 @@ axis) and a position error (``error_mm``), holds for 1 s, then moves the origin 
 straight line while turning 60° about a tilted axis (:class:`~manipquat.programs.PoseLine`,
 quintic, 3 s), or holds the start pose (``program="hold"``).
 :class:`~manipquat.control.PoseController` with split gains drives the tool through
-:meth:`Manipulator.pose_joint_accelerations`, in continuous time (:func:`manipquat.simulate`,
-the arm kinematic or driven by the computed torque through Pinocchio or MuJoCo); the summary
-compares the run with the closed form of its error. The replay (meshcat, live or standalone
+:meth:`Manipulator.pose_joint_accelerations` (:func:`manipquat.simulate`, the arm kinematic or
+driven by the computed torque through Pinocchio or MuJoCo): by default in the sampled loop at
+1/dt (1 kHz), the command held between samples, as ``manipquat demo`` runs orientation;
+``mode="continuous"`` (``--mode continuous``) runs the law inside every RK4 stage, the loop the
+paper analyses. The summary compares the run with the closed form of its error (the sampled
+loop leaves it by O(dt)). The replay (meshcat, live or standalone
 HTML) shows the actual and the program frames at their own positions and the paths of both
 origins; the plot (:func:`plot_pose`) the error angle and |Δr| against their closed form.
 """
@@ -145,27 +148,34 @@ def run_pose_demo(
     *,
     frame: str = "body",
     duration: float = 6.0,
-    dt: float = 2e-3,
+    dt: float = 1e-3,
     progress: Callable[[float], None] | None = None,
     error_deg: float = 20.0,
     error_mm: float = 80.0,
     gains: tuple[float, float, float, float] | None = None,
     program: str = "turn",
     dynamics: str = "kinematic",
+    mode: str = "sampled",
+    control_dt: float | None = None,
 ) -> tuple[Any, PoseDemoSummary, Any]:
     """Run the pose demo; returns (run, summary, manipulator).
 
     ``dynamics`` (one of :data:`DYNAMICS`) is :func:`manipquat.simulate`'s ``plant``: the
     commanded q̈ realized exactly, or the computed torque into Pinocchio's dynamics or MuJoCo.
+    ``mode``: ``"sampled"`` (the controller every ``control_dt``, default ``dt``, its command
+    held) or ``"continuous"`` (the law inside every RK4 stage of step ``dt``).
     """
     from ..sim.simulate import simulate
 
     if dynamics not in DYNAMICS:
         raise ConfigError(f"unknown dynamics {dynamics!r}; choose one of: {', '.join(DYNAMICS)}")
+    if mode not in ("sampled", "continuous"):
+        raise ConfigError(f"unknown mode {mode!r}; choose one of: sampled, continuous")
     m, ctrl, q0 = build_pose_scenario(robot, frame=frame, gains=gains, error_deg=error_deg,
                                       error_mm=error_mm, program=program)  # fmt: skip
     run = simulate(m, ctrl, q0, None, duration=duration, dt=dt, progress=progress,
-                   plant=None if dynamics == "kinematic" else dynamics)  # fmt: skip
+                   plant=None if dynamics == "kinematic" else dynamics,
+                   mode=mode, control_dt=control_dt)  # type: ignore[arg-type]  # fmt: skip
     meta = dict(run.meta)
     meta.update(robot=robot, program=f"pose {program}", error_deg=float(error_deg),
                 error_mm=float(error_mm), dynamics=dynamics)  # fmt: skip
@@ -181,15 +191,20 @@ def format_pose_summary(robot: str, run: Any, s: PoseDemoSummary) -> str:
     moves = {"pinocchio": "computed torque into Pinocchio's dynamics",
              "mujoco": "computed torque into MuJoCo"}.get(m.get("dynamics", ""), "q̈ realized "
                                                           "exactly")  # fmt: skip
+    if m.get("mode") == "sampled":
+        loop = f"sampled at {1.0 / float(m.get('control_dt') or m['dt']):g} Hz, command held"
+        dev = "max |M − closed form| (rad and m; hold: O(control period))"
+    else:
+        loop, dev = "continuous loop", "max |M − closed form| (8 components, rad and m)"
     rows = [
         f"manipquat demo --task pose: {robot} ({moves}), "
         f"{m.get('program', 'pose turn')}, {m['frame']} law, split gains k_rot = {c[0]:g}, "
         f"l_rot = {c[1]:g}, k_pos = {c[2]:g}, l_pos = {c[3]:g}, "
-        f"{run.t[-1] - run.t[0]:.1f} s at dt = {m['dt'] * 1e3:g} ms, continuous loop",
+        f"{run.t[-1] - run.t[0]:.1f} s at dt = {m['dt'] * 1e3:g} ms, {loop}",
         "",
         f"  {'quantity':<{w}}{'value':>14}",
         f"  {'-' * (w + 14)}",
-        f"  {'max |M − closed form| (8 components, rad and m)':<{w}}{s.max_deviation:>14.2e}",
+        f"  {dev:<{w}}{s.max_deviation:>14.2e}",
         f"  {'position error |r − r°| at t = 0 [mm]':<{w}}{1e3 * s.initial_position_error:>14.2f}",
         f"  {'position error, largest [mm]':<{w}}{1e3 * s.peak_position_error:>14.2f}",
         f"  {'position error at the end [mm]':<{w}}{1e3 * s.final_position_error:>14.2e}",
@@ -284,13 +299,12 @@ def check_options(a: Any) -> dict[str, Any]:
     """The pose run's settings from the demo's options; ConfigError for one it does not have.
 
     ``--k``/``--l`` are the rotation gains k_rot, l_rot, ``--k-pos``/``--l-pos`` the
-    translation gains; ``--mode sampled`` and ``--program spin`` have no pose meaning.
+    translation gains; ``--mode`` is sampled (the default: the controller every ``--dt``, its
+    command held) or continuous; ``--program spin`` has no pose meaning.
     """
-    if a.mode not in (None, "continuous"):
-        raise ConfigError(
-            f"--mode {a.mode}: a pose run is continuous (the law inside every RK4 stage); leave "
-            "--mode out or give --mode continuous"
-        )
+    mode = a.mode or "sampled"
+    if mode not in ("sampled", "continuous"):
+        raise ConfigError(f"--mode {mode}: choose sampled or continuous")
     program = a.program or "turn"
     if program not in POSE_PROGRAMS:
         raise ConfigError(
@@ -308,6 +322,7 @@ def check_options(a: Any) -> dict[str, Any]:
         "error_mm": 80.0 if a.error_mm is None else float(a.error_mm),
         "program": program,
         "dynamics": a.dynamics,
+        "mode": mode,
     }
 
 

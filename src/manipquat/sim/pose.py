@@ -5,14 +5,18 @@
 integrates, with the classical 4th-order Runge–Kutta method, the plant state and the
 controller's four states (T = t + s t_s, W0 = ω0 + s v0) together, evaluating the pure law
 inside every stage: the continuous loop whose pose error obeys 2M'' + K M' + L(M − 1) = 0
-exactly (BIQUATERNION.md §0), up to the integrator's error.
+exactly (BIQUATERNION.md §0), up to the integrator's error. The sampled loop
+(``mode="sampled"``: the controller every ``control_dt``, its command held) is
+:mod:`manipquat.sim.pose_sampled`; it shares this module's plants and record.
 
 Plants (the kinematic problem: the commanded screw rate is realized exactly):
 
 * a :class:`~manipquat.robot.Manipulator` with at least 6 joints: joints as double
   integrators, q̈ = ``pose_joint_accelerations(q, q̇, [ε_X, a_X])`` (the 6 x n LOCAL Jacobian
   with the classical drift), joint limits enforced and flagged as for orientation
-  (:class:`~manipquat.sim.plants.ManipulatorPlant`);
+  (:class:`~manipquat.sim.plants.ManipulatorPlant`); a torque plant of one (``plant="pinocchio"``
+  or ``"mujoco"``) realizes that q̈ through its computed torque (a torque channel and
+  ``torque_dt`` need the sampled loop);
 * :class:`~manipquat.sim.plants.RigidBody`: a free rigid body whose state is the unit pose
   Λ⁺ (8, [real wxyz, dual wxyz]) and the body screw W_X = [ω_X, v_X] (6), with
   2Λ⁺' = Λ⁺∘W_X and W_X' = [ε_X, a_X]. ``q0`` is Λ⁺(t0) or a pair (λ (4), r (3)), ``dq0``
@@ -25,7 +29,9 @@ v_body)``, ``initial_states()`` (4,), ``evaluate(t, states, lam, pos, omega_body
 ``predicted_error(t)`` from the last reset or recovery, and ``needs_recovery(states)`` /
 ``recover(t, lam, pos, omega_body, v_body, reason)`` (the runaway recovery, as for
 orientation; the closed form is re-anchored there). A law without the four states (the
-alternatives of :mod:`manipquat.control.pose_alternatives`) has an empty state vector.
+alternatives of :mod:`manipquat.control.pose_alternatives`) has an empty state vector. The
+sampled loop calls ``update(t, lam, pos, omega_body, v_body, dt) -> cmd`` instead of
+``evaluate`` and, for a law with states, ``current_states()``.
 """
 
 from __future__ import annotations
@@ -61,10 +67,13 @@ def check_pose_options(
     mode: Any, engine: Any, sensor: Any, sensors: Any, actuator: Any, disturbance: Any
 ) -> None:
     """Raise ConfigError for a :func:`manipquat.simulate` option a pose run does not have."""
-    if mode not in (None, "continuous") or engine != "reference" or sensor != "state":
+    if mode not in (None, "continuous", "sampled"):
+        raise ConfigError(f"mode: expected 'continuous' or 'sampled', got {mode!r}")
+    if engine != "reference" or sensor != "state":
         raise ConfigError(
-            "a pose controller runs in continuous time with exact state measurements: use "
-            "mode='continuous' (or None), engine='reference', sensor='state'"
+            "a pose controller runs with exact state measurements on the reference engine "
+            "(its sampled loop takes the fused pose step itself): use engine='reference', "
+            "sensor='state'"
         )
     if sensors is not None or actuator is not None or disturbance is not None:
         raise ConfigError("a pose run has no sensor, actuator or disturbance models")
@@ -258,10 +267,11 @@ def _prediction(controller: Any, tt: FloatArray) -> FloatArray | None:
     return np.asarray(controller.predicted_error(tt), dtype=np.float64).reshape(len(tt), 8)
 
 
-def _error(frame: str, ten: FloatArray, lam: FloatArray, pos: FloatArray, ps: Any) -> FloatArray:
-    """M = T∘Λ⁺∘Λ̄° (body) or M* = Λ̄°∘T∘Λ⁺ (inertial), (8,)."""
+def _error(frame: str, ten: FloatArray, lam: FloatArray, pos: FloatArray, lam_prog: FloatArray,
+           pos_prog: FloatArray) -> FloatArray:  # fmt: skip
+    """M = T∘Λ⁺∘Λ̄° (body) or M* = Λ̄°∘T∘Λ⁺ (inertial), (..., 8) (T (..., 2): the dual tensor)."""
     lam_full = dq8._scale8(ten, dq8._from_pose(lam, pos))
-    prog = dq8._from_pose(ps.lam, ps.pos)
+    prog = dq8._from_pose(lam_prog, pos_prog)
     if frame == "body":
         return dq8._mul8(lam_full, dq8._conj8(prog))
     return dq8._mul8(dq8._conj8(prog), lam_full)
@@ -282,7 +292,8 @@ def simulate_pose(
     """Run the continuous closed loop of ``plant`` under the pose ``controller``.
 
     Args:
-        plant: a :class:`~manipquat.robot.Manipulator` (n >= 6) or a :class:`RigidBody`.
+        plant: a :class:`~manipquat.robot.Manipulator` (n >= 6), a torque plant of one, or a
+            :class:`RigidBody`.
         controller: a pose controller (module docs); it is reset at t0 from the first
             measurement.
         q0: initial joint positions, or for a rigid body Λ⁺(t0) (8,) or (λ, r).
@@ -298,56 +309,23 @@ def simulate_pose(
         :class:`PoseSimResult` with N = round(duration/dt) + 1 samples.
     """
     pl = _pose_plant(plant)
-    T = v.positive_time(duration, "duration")
-    h = v.positive_time(dt, "dt")
-    t0f = v.time(t0, "t0")
-    n_steps = round(T / h)
-    if n_steps < 1:
-        raise ConfigError(f"duration {T} s is shorter than one step dt = {h} s")
-    check_step_cap(n_steps, pl.nq, pl.nv, max_steps, "simulate", PoseSimResult._TRAILING_EXTRA)
-    q, dq = pl.initial_state(q0, dq0)
-    if isinstance(pl, _Arm):
-        pl.m.reset_sign()
-        if hasattr(pl.m, "capture_posture"):
-            pl.m.capture_posture(q)  # a new episode: the posture "start" is q0
-    lam, pos, om, vel, _ = pl.measure(q, dq)
-    controller.reset(t0f, lam, pos, om, vel)
+    T, h, t0f, n_steps = _steps(duration, dt, t0, pl, max_steps)
+    if hasattr(plant, "prepare"):  # a torque plant checks its set-up (no torque channel here)
+        plant.prepare("continuous", h, h)
+    q, dq, first = _start(pl, controller, q0, dq0, t0f)
     frame = str(controller.frame)
     ns = len(controller.initial_states())
     nx = pl.nq + pl.nv
-    lam_ref = [np.array(lam, dtype=np.float64)]
+    lam_ref = [np.array(first[0], dtype=np.float64)]
     damp_src = getattr(pl, "m", None)
-
-    N = n_steps + 1
-    rec = {
-        name: np.empty((N, width))
-        for name, width in (
-            ("q", pl.nq), ("dq", pl.nv), ("ddq", pl.nv), ("lam", 4), ("lam_prog", 4),
-            ("pos", 3), ("pos_prog", 3), ("omega", 3), ("v_body", 3), ("cmd", 6),
-            ("err", 8), ("states", 4),
-        )
-    }  # fmt: skip
-    sing = np.full(N, math.nan)
-    psing = np.full(N, math.nan)
-    flags_rec = np.zeros((N, 3), dtype=bool)
-    damped = np.zeros(N, dtype=bool)
-    recovered = np.zeros(N, dtype=bool)
+    out = _Record(n_steps + 1, pl, controller, t0f, h)
     damp_any = [False]
-    tt: FloatArray = np.asarray(t0f + h * np.arange(N), dtype=np.float64)
-    pred = _prediction(controller, tt)
     can_recover = hasattr(controller, "needs_recovery") and hasattr(controller, "recover")
-
-    def sense(qq: FloatArray, dd: FloatArray) -> tuple[Any, ...]:
-        la, r, w, u, s = pl.measure(qq, dd)
-        if float(la @ lam_ref[0]) < 0.0:  # λ⁺ sign-continuous (§8.1)
-            la = -la
-        lam_ref[0] = la
-        return la, r, w, u, s
 
     def rhs(t: float, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, Any]:
         qq, dd, st = y[: pl.nq], y[pl.nq : nx], y[nx : nx + ns]
-        la, r, w, u, s = sense(qq, dd)
-        cmd, srate = controller.evaluate(t, st, la, r, w, u)
+        meas = _sense(pl, qq, dd, lam_ref)
+        cmd, srate = controller.evaluate(t, st, *meas[:4])
         cmd = np.asarray(cmd, dtype=np.float64)
         ddq_raw = pl.accelerations(qq, dd, cmd)
         if damp_src is not None and damp_src.last_damped:
@@ -357,42 +335,27 @@ def simulate_pose(
         dy[: pl.nq] = pl.qdot(qq, dd)
         dy[pl.nq : nx] = ddq
         dy[nx:] = srate
-        return dy, cmd, ddq, (la, r, w, u, s, fl)
+        return dy, cmd, ddq, (meas, fl)
 
     y = np.empty(nx + ns)
     y[: pl.nq], y[pl.nq : nx], y[nx:] = q, dq, controller.initial_states()
     report_every = max(1, n_steps // 100)
-    for i in range(N):
+    for i in range(n_steps + 1):
         t = t0f + i * h
         damp_any[0] = False
-        k1, cmd, ddq, (la, r, w, u, s, fl) = rhs(t, y)
-        ps = _program(controller, t)
-        st = np.zeros(4)
-        st[:ns] = y[nx:]
-        if ns == 0:
-            st[0] = 1.0
-        for name, val in (
-            ("q", y[: pl.nq]), ("dq", y[pl.nq : nx]), ("ddq", ddq), ("lam", la),
-            ("lam_prog", ps.lam), ("pos", r), ("pos_prog", ps.pos), ("omega", w),
-            ("v_body", u), ("cmd", cmd), ("states", st),
-        ):  # fmt: skip
-            rec[name][i] = val
-        rec["err"][i] = _error(frame, st[:2], la, r, ps)
-        sing[i], psing[i] = pl.singularities(s)
-        flags_rec[i] = fl > 0.5
+        k1, cmd, ddq, (meas, fl) = rhs(t, y)
+        out.store(i, t, y[: pl.nq], y[pl.nq : nx], ddq, meas, cmd, _states4(y[nx:]), fl)
         if i == n_steps:
-            damped[i] = damp_any[0]
+            out.damped[i] = damp_any[0]
             break
         y = rk4_step(rhs, t, y, h, k1)
-        damped[i] = damp_any[0]
+        out.damped[i] = damp_any[0]
         if can_recover and np.isfinite(y[:nx]).all():
             reason = controller.needs_recovery(y[nx:])
             if reason is not None:  # re-initialize, and re-anchor the closed form there
-                la, r, w, u, _ = sense(y[: pl.nq], y[pl.nq : nx])
-                y[nx:] = controller.recover(t + h, la, r, w, u, reason)
-                recovered[i + 1] = True
-                if pred is not None:
-                    pred[i + 1 :] = _prediction(controller, tt[i + 1 :])
+                la, r, w, u, _ = _sense(pl, y[: pl.nq], y[pl.nq : nx], lam_ref)
+                y[nx:] = controller.recover(out.t[i + 1], la, r, w, u, reason)
+                out.recovery(i + 1)
         if not np.isfinite(y).all():
             raise ManipQuatError(f"simulation state became non-finite at t = {t + h:.6g} s")
         if progress is not None and i % report_every == 0:
@@ -400,9 +363,107 @@ def simulate_pose(
     if progress is not None:
         progress(1.0)
     if ns == 4:  # leave the controller in the final state
-        controller.set_states(tt[-1], y[nx:], rec["lam"][-1])
-    return _result(controller, pl, frame, tt, rec, (sing, psing), flags_rec, damped, recovered,
-                   pred, (h, T))  # fmt: skip
+        controller.set_states(out.t[-1], y[nx:], out.rec["lam"][-1])
+    return out.result(frame, (h, T), {"mode": "continuous"})
+
+
+# ---------------------------------------------------------------------------
+# what both loops share (this one and sim/pose_sampled.py)
+# ---------------------------------------------------------------------------
+
+
+def _steps(
+    duration: float, dt: float, t0: float, pl: Any, max_steps: int | None
+) -> tuple[float, float, float, int]:
+    """(duration, dt, t0, number of steps), checked, and the record cap."""
+    T = v.positive_time(duration, "duration")
+    h = v.positive_time(dt, "dt")
+    t0f = v.time(t0, "t0")
+    n_steps = round(T / h)
+    if n_steps < 1:
+        raise ConfigError(f"duration {T} s is shorter than one step dt = {h} s")
+    check_step_cap(n_steps, pl.nq, pl.nv, max_steps, "simulate", PoseSimResult._TRAILING_EXTRA)
+    return T, h, t0f, n_steps
+
+
+def _start(
+    pl: Any, controller: Any, q0: Any, dq0: Any, t0f: float
+) -> tuple[FloatArray, FloatArray, tuple[Any, ...]]:
+    """(q, q̇, the first measurement) at t0, the controller reset from it (a new episode)."""
+    q, dq = pl.initial_state(q0, dq0)
+    if isinstance(pl, _Arm):
+        pl.m.reset_sign()
+        if hasattr(pl.m, "capture_posture"):
+            pl.m.capture_posture(q)  # a new episode: the posture "start" is q0
+    meas = pl.measure(q, dq)
+    controller.reset(t0f, *meas[:4])
+    return q, dq, meas
+
+
+def _sense(pl: Any, q: FloatArray, dq: FloatArray, lam_ref: list[FloatArray]) -> tuple[Any, ...]:
+    """(λ⁺, r, ω_X, v_X, state) at (q, q̇), λ⁺ kept sign-continuous with ``lam_ref`` (§8.1)."""
+    la, r, w, u, s = pl.measure(q, dq)
+    if float(la @ lam_ref[0]) < 0.0:
+        la = -la
+    lam_ref[0] = la
+    return la, r, w, u, s
+
+
+def _states4(states: Any) -> FloatArray:
+    """(t, t_s, ω0, v0) of a controller's states; (1, 0, 0, 0) for a law without them."""
+    st = np.zeros(4)
+    a = np.asarray(states, dtype=np.float64)
+    st[: len(a)] = a
+    if len(a) == 0:
+        st[0] = 1.0
+    return st
+
+
+class _Record:
+    """The arrays of a pose run, filled sample by sample, and the result made of them."""
+
+    _WIDTHS = (("lam", 4), ("lam_prog", 4), ("pos", 3), ("pos_prog", 3), ("omega", 3),
+               ("v_body", 3), ("cmd", 6), ("states", 4))  # fmt: skip
+
+    def __init__(self, n: int, pl: Any, controller: Any, t0: float, h: float) -> None:
+        self.pl, self.controller = pl, controller
+        self.frame = str(controller.frame)
+        self.rec = {name: np.empty((n, w)) for name, w in
+                    (("q", pl.nq), ("dq", pl.nv), ("ddq", pl.nv), *self._WIDTHS)}  # fmt: skip
+        self.sing = np.full(n, math.nan)
+        self.psing = np.full(n, math.nan)
+        self.flags = np.zeros((n, 3), dtype=bool)
+        self.damped = np.zeros(n, dtype=bool)
+        self.recovered = np.zeros(n, dtype=bool)
+        self.t: FloatArray = np.asarray(t0 + h * np.arange(n), dtype=np.float64)
+        self.pred = _prediction(controller, self.t)
+
+    def store(self, i: int, t: float, q: FloatArray, dq: FloatArray, ddq: FloatArray,
+              meas: tuple[Any, ...], cmd: FloatArray, st: FloatArray,
+              fl: FloatArray) -> None:  # fmt: skip
+        """Sample i at t: the plant state, what was measured and commanded, the program."""
+        la, r, w, u, s = meas
+        ps = _program(self.controller, t)
+        rec = self.rec
+        for name, val in (
+            ("q", q), ("dq", dq), ("ddq", ddq), ("lam", la), ("lam_prog", ps.lam), ("pos", r),
+            ("pos_prog", ps.pos), ("omega", w), ("v_body", u), ("cmd", cmd), ("states", st),
+        ):  # fmt: skip
+            rec[name][i] = val
+        self.sing[i], self.psing[i] = self.pl.singularities(s)
+        self.flags[i] = fl > 0.5
+
+    def recovery(self, i: int) -> None:
+        """The controller re-initialized at sample i: flag it, re-anchor the closed form."""
+        self.recovered[i] = True
+        if self.pred is not None:
+            self.pred[i:] = _prediction(self.controller, self.t[i:])
+
+    def result(self, frame: str, steps: tuple[float, float], meta: dict[str, Any]) -> PoseSimResult:
+        """The recorded run as a :class:`PoseSimResult`; ``meta`` (the loop's) goes into meta."""
+        return _result(self.controller, self.pl, frame, self.t, self.rec, (self.sing, self.psing),
+                       self.flags, self.damped, self.recovered, self.pred, steps,
+                       meta)  # fmt: skip
 
 
 def _result(
@@ -417,12 +478,13 @@ def _result(
     recovered: Any,
     pred: FloatArray | None,
     steps: tuple[float, float],
+    loop_meta: dict[str, Any],
 ) -> PoseSimResult:
     """The recorded run as a :class:`PoseSimResult`, with the closed form of its error."""
     st = rec["states"]
     lam_full = st[:, :1] * rec["lam"]
     lp = rec["lam_prog"]
-    err = rec["err"]
+    err = _error(frame, st[:, :2], rec["lam"], rec["pos"], lp, rec["pos_prog"])
     if pred is None:
         pred = np.full_like(err, math.nan)
     h, T = steps
@@ -435,6 +497,7 @@ def _result(
         "plant": pl.name,
         "task": "pose",
     }
+    meta.update(loop_meta)
     if hasattr(controller, "describe"):
         meta.update(controller.describe())
     meta["n_recoveries"] = int(recovered.sum())

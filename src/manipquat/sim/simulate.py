@@ -153,15 +153,18 @@ def simulate(
     if controller is None or q0 is None:
         raise TypeError("simulate() needs a plant, a controller and q0")
     plant = resolve_plant(system, plant, engine)
-    from .pose import is_pose_controller  # full pose: its own continuous loop (sim/pose.py)
+    from .pose import is_pose_controller  # full pose: its own loops (sim/pose*.py)
 
     if is_pose_controller(controller):
         from .pose import check_pose_options, simulate_pose
+        from .pose_sampled import simulate_pose_sampled
 
         check_pose_options(mode, engine, sensor, sensors, actuator, disturbance)
-        run = simulate_pose(
-            plant, controller, q0, dq0, duration, dt, t0=t0, progress=progress, max_steps=max_steps
-        )
+        kw: dict[str, Any] = {"control_dt": control_dt} if mode == "sampled" else {}
+        run = (simulate_pose_sampled if mode == "sampled" else simulate_pose)(
+            plant, controller, q0, dq0, duration, dt, t0=t0, progress=progress,
+            max_steps=max_steps, **kw,
+        )  # fmt: skip
         _warn_limits(run.t, run.limit_flags, str(run.meta.get("plant", "plant")),
                      getattr(plant, "limit_names", _LIMIT_NAMES))  # fmt: skip
         return run
