@@ -44,6 +44,7 @@ from ..exceptions import ConfigError, InvalidGainError, ShapeError
 from ..kernels import batch as kb
 from ..kernels._jit import HAVE_NUMBA, interpreted
 from ..programs.motions import PlaneEulerTurn
+from .result import step_count
 
 __all__ = ["BatchEngine", "BatchResult", "PlaneEulerTurnBatch", "simulate_batch"]
 
@@ -357,11 +358,7 @@ def simulate_batch(
         ConfigError: a bad duration, step, backend, or ``backend="numba"`` with
             ``record_every`` or without numba.
     """
-    T = v.positive_time(duration, "duration")
-    h = v.positive_time(dt, "dt")
-    n_steps = round(T / h)
-    if n_steps < 1:
-        raise ConfigError(f"duration {T} s is shorter than one step dt = {h} s")
+    _, h, n_steps = step_count(duration, dt)
     tol = v.positive_float(settle_tol, "settle_tol")
     every = max(1, round(v.positive_time(metric_dt, "metric_dt") / h))
     if backend not in BACKENDS:

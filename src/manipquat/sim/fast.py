@@ -53,7 +53,7 @@ from ..robot import posture as _posture
 from ._fast_run import _TO_CONTROLLER, ArmRun, RigidRun, Run
 from .fast_pose import PoseFastLoop
 from .plants import ManipulatorPlant, RigidBody
-from .result import SimResult, check_step_cap
+from .result import SimResult, check_step_cap, step_count
 
 __all__ = ["FastLoop", "PoseFastLoop", "simulate_fast"]
 
@@ -255,12 +255,8 @@ def simulate_fast(
     Raises:
         ConfigError: unsupported plant or controller set-up, or backend.
     """
-    T = v.positive_time(duration, "duration")
-    h = v.positive_time(dt, "dt")
+    T, h, n_steps = step_count(duration, dt)
     t0f = v.time(t0, "t0")
-    n_steps = round(T / h)
-    if n_steps < 1:
-        raise ConfigError(f"duration {T} s is shorter than one step dt = {h} s")
     name = backend_name(backend)
     _check_controller(controller, "simulate_fast")
     native = _kernel_runs(controller)

@@ -49,7 +49,7 @@ from .. import quaternion as quat
 from .._validate import FloatArray
 from ..exceptions import ConfigError, InvalidJointStateError, ManipQuatError
 from .plants import ManipulatorPlant, RigidBody, rk4_step
-from .result import SimResult, check_step_cap
+from .result import SimResult, check_step_cap, step_count
 
 __all__ = ["PoseSimResult", "check_pose_options", "is_pose_controller", "simulate_pose"]
 
@@ -376,12 +376,8 @@ def _steps(
     duration: float, dt: float, t0: float, pl: Any, max_steps: int | None
 ) -> tuple[float, float, float, int]:
     """(duration, dt, t0, number of steps), checked, and the record cap."""
-    T = v.positive_time(duration, "duration")
-    h = v.positive_time(dt, "dt")
+    T, h, n_steps = step_count(duration, dt)
     t0f = v.time(t0, "t0")
-    n_steps = round(T / h)
-    if n_steps < 1:
-        raise ConfigError(f"duration {T} s is shorter than one step dt = {h} s")
     check_step_cap(n_steps, pl.nq, pl.nv, max_steps, "simulate", PoseSimResult._TRAILING_EXTRA)
     return T, h, t0f, n_steps
 

@@ -19,6 +19,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _validate as v
 from .. import quaternion as quat
 from .._validate import FloatArray
 from ..exceptions import ConfigError, ResultFileError
@@ -359,6 +360,21 @@ def record_bytes_per_step(
             width *= (nq if name == "q" else nv) if w is None else w
         total += width * (1 if name in _BOOL_FIELDS else 8)
     return total
+
+
+def step_count(duration: Any, dt: Any) -> tuple[float, float, int]:
+    """(duration, dt, the number of steps) of a run, each checked.
+
+    Raises:
+        InvalidTimeError: a duration or step that is not a positive finite time.
+        ConfigError: a duration shorter than one step.
+    """
+    T = v.positive_time(duration, "duration")
+    h = v.positive_time(dt, "dt")
+    n_steps = round(T / h)
+    if n_steps < 1:
+        raise ConfigError(f"duration {T} s is shorter than one step dt = {h} s")
+    return T, h, n_steps
 
 
 def check_step_cap(

@@ -64,7 +64,7 @@ from ..paper.response import error_response
 from ._plant_choice import default_mode, resolve_plant
 from .pipeline import _check_models, _Pipeline
 from .plants import ManipulatorPlant, Measurement, Plant, RigidBody, _as_plant, rk4_step
-from .result import SimResult, check_step_cap
+from .result import SimResult, check_step_cap, step_count
 from .sensors import (
     ActuatorModel,
     Disturbance,
@@ -201,8 +201,7 @@ def simulate(
                 f"{type(controller).__name__} has no {attr!r}"
             )
     pl = _as_plant(plant)
-    T = v.positive_time(duration, "duration")
-    h = v.positive_time(dt, "dt")
+    T, h, n_steps = step_count(duration, dt)
     t0f = v.time(t0, "t0")
     if mode not in ("continuous", "sampled"):
         raise ConfigError(f"mode: expected 'continuous' or 'sampled', got {mode!r}")
@@ -222,9 +221,6 @@ def simulate(
             f"mode={controller.mode!r}, which needs a measured orientation at every update: "
             "create it with OrientationController(..., mode='strapdown') or use sensor='state'"
         )
-    n_steps = round(T / h)
-    if n_steps < 1:
-        raise ConfigError(f"duration {T} s is shorter than one step dt = {h} s")
     check_step_cap(n_steps, pl.nq, pl.nv, max_steps, "simulate")
     ratio = 1
     if mode == "sampled":
