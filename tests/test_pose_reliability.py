@@ -355,3 +355,45 @@ def test_the_fused_step_rejects_a_glitch_as_the_three_calls_do(backend):
     assert np.array_equal(ca.S, S)
     np.testing.assert_array_equal(la.step(3 * H, q, dq, H), lb.step(3 * H, q, dq, H))
     np.testing.assert_array_equal(ca.S, cb.S)
+
+
+# --------------------------------------------------------------------------- the gate
+
+
+@pytest.mark.parametrize("offset", ["position", "attitude"])
+def test_the_pose_gate_reacquires_a_measurement_that_moved_for_good(offset):
+    """Tolerant mode: from t = 10 ms the sensor reads 5 cm (or 90°) away and stays there. Before,
+    each sample was held on the prediction until max_consecutive, then BadMeasurementError;
+    now the reacquire_after-th agreeing sample re-initializes on it (one recovery, an event
+    "reacquired") and the loop goes on with the new measurement. A lone spike is still held,
+    and with recovery="off" the gate raises instead of re-initializing."""
+    from manipquat.control.gate import MeasurementGate
+    from manipquat.exceptions import BadMeasurementError
+
+    gate = MeasurementGate(max_consecutive=20, reacquire_after=5)
+    lam_off = Q.mul(Q.from_axis_angle([0.0, 0.0, 1.0], math.pi / 2), LAM)
+    pos_off = POS + [0.05, 0.0, 0.0]
+    moved = (LAM, pos_off) if offset == "position" else (lam_off, POS)
+
+    def run(n_moved, **kw):
+        kw.setdefault("gate", gate)
+        c = _started(10, on_bad_measurement="hold", max_position_jump=0.01, **kw)
+        for i in range(10, 10 + n_moved):
+            c.update(i * H, *moved, Z, Z, H)
+        return c
+
+    c = run(4)
+    assert c.n_recoveries == 0 and c.consecutive_rejected == 4  # held so far
+    c = run(5)
+    assert c.n_recoveries == 1 and c.consecutive_rejected == 0
+    assert any(e[1] == "reacquired" for e in c.events)
+    c.update(15 * H, *moved, Z, Z, H)  # the new measurement is now the accepted one
+    assert c.consecutive_rejected == 0 and c.S[15] == 0.0  # lay.REJECTED
+    with pytest.raises(BadMeasurementError):  # never re-acquired: the limit of the gate
+        run(25, gate=MeasurementGate(max_consecutive=20, reacquire_after=None))
+    spike = _started(10, on_bad_measurement="hold", gate=gate, max_position_jump=0.01)
+    for i in range(10, 30):  # a spike every other sample: never five agreeing in a row
+        spike.update(i * H, *(moved if i % 2 else (LAM, POS)), Z, Z, H)
+    assert spike.n_recoveries == 0
+    with pytest.raises(BadMeasurementError, match="recovery='off'"):
+        run(5, recovery="off")

@@ -30,7 +30,7 @@ from ..exceptions import ConfigError
 __all__ = ["MeasurementGate", "Reacquirer"]
 
 #: the reasons of :meth:`MeasurementGate.check` for a valid sample that jumped
-JUMP_REASONS = ("attitude jump", "rate jump")
+JUMP_REASONS = ("attitude jump", "rate jump", "position jump")
 
 
 @dataclass(frozen=True)
@@ -138,11 +138,12 @@ class Reacquirer:
         self.run = 0
         self._lam: FloatArray | None = None
         self._omega: FloatArray | None = None
+        self._pos: FloatArray | None = None
 
     def clear(self) -> None:
         """Forget the run (an accepted sample, a reset)."""
         self.run = 0
-        self._lam = self._omega = None
+        self._lam = self._omega = self._pos = None
 
     def observe(
         self,
@@ -151,6 +152,8 @@ class Reacquirer:
         omega: FloatArray,
         reason: str,
         keep: bool = False,
+        pos: FloatArray | None = None,
+        max_pos_jump: float = math.inf,
     ) -> bool:
         """Count one rejected sample; True when the gate re-acquires on it (the run is cleared).
 
@@ -159,7 +162,9 @@ class Reacquirer:
         (:meth:`MeasurementGate.check` with the previous sample as the prediction), and
         starts a new run otherwise. Non-finite samples leave the run as it is. ``keep``: the
         run is not cleared when it is complete (a caller that raises instead of
-        re-acquiring: every further agreeing sample returns True as well).
+        re-acquiring: every further agreeing sample returns True as well). ``pos``: the
+        position of a pose sample [m]; it agrees with the previous one within
+        ``max_pos_jump`` too.
         """
         if gate.reacquire_after is None or reason not in JUMP_REASONS:
             return False
@@ -168,12 +173,15 @@ class Reacquirer:
             lam_u = lam / math.sqrt(float(lam @ lam))
         if self.run > 0:
             ok, lam_ok, _ = gate.check(lam_u, omega, self._lam, self._omega)
+            if ok and pos is not None and self._pos is not None:
+                ok = math.hypot(*(pos - self._pos).tolist()) <= max_pos_jump
             self.run = self.run + 1 if ok else 1
             lam_u = lam_ok if ok and lam_ok is not None else lam_u
         else:
             self.run = 1
         self._lam = None if lam_u is None else np.array(lam_u)
         self._omega = np.array(omega)
+        self._pos = None if pos is None else np.array(pos)
         if self.run >= gate.reacquire_after:
             if not keep:
                 self.clear()

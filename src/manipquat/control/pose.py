@@ -36,7 +36,7 @@ from ..paper import pose as pp
 from ..programs.motions import ConstantOrientation
 from ..programs.pose import PoseHold, PoseLine, PoseState
 from .engine import DT_MAX, _program_params
-from .gate import MeasurementGate
+from .gate import MeasurementGate, Reacquirer
 from .health import ControllerHealth
 from .pose_checks import ACC_RUNAWAY, PoseChecks
 from .settings import EPS_RUNAWAY, MAX_TIME_GAP, TENSOR_MAX
@@ -312,6 +312,7 @@ class PoseController(PoseChecks):
         self.consecutive_rejected = 0
         self.events: deque[tuple[float, str, str]] = deque(maxlen=1000)
         self._clock_run, self._clock_key = [], (math.nan, math.nan)
+        self._reacq = Reacquirer()
 
     def reset(self, t0: Any, lam: Any, pos: Any, omega_body: Any, v_body: Any) -> None:
         """Start at t0 with T = 1, W0 = 0 and choose the program sign once.
@@ -394,7 +395,8 @@ class PoseController(PoseChecks):
     def _recover(self, tf: float, lam_u: FloatArray, p: FloatArray, om: FloatArray,
                  vel: FloatArray, reason: str) -> None:  # fmt: skip
         self._reinit(tf, lam_u, p, om, vel)
-        self._clock_run = []  # far samples from before a recovery never re-acquire after it
+        self._clock_run = []  # samples from before a recovery never re-acquire after it
+        self._reacq.clear()
         self.S[lay.RECOVERED] = 1.0
         self.n_recoveries += 1
         self.events.append((tf, "recovery", reason))

@@ -23,6 +23,7 @@ applies the guards the orientation controller has, with the same names and defau
 
 from __future__ import annotations
 
+import logging
 import math
 from typing import TYPE_CHECKING, Any
 
@@ -41,7 +42,7 @@ from ..kernels import pose_layout as lay
 from ..kernels.layout import BAD_INPUT, NONFINITE_STATE, OK, RECOVERY_DUE
 from ..paper import pose as pp
 from .engine import DT_MAX, OMEGA_MAX
-from .gate import MeasurementGate
+from .gate import MeasurementGate, Reacquirer
 from .reference import CLOCK_REACQUIRE_AFTER
 from .settings import _bound
 
@@ -57,7 +58,10 @@ POS_MAX = 1e6
 #: (1e5 rad/s²) at a lever arm of 1 m, about 10⁴ g, far above what any arm follows.
 ACC_RUNAWAY = 1e5
 
+_log = logging.getLogger("manipquat.control.pose")
+
 _RECLOCK = "re-acquired the clock (samples beyond max_time_gap agreed with one another)"
+_REGATE = "re-acquired the measurement (rejected samples agreed with one another)"
 
 
 def _norm(x: Any) -> float:
@@ -79,6 +83,8 @@ class PoseChecks:
     #: the far samples (beyond max_time_gap) in a row, and the last update they follow
     _clock_run: list[float]
     _clock_key: tuple[float, float]
+    #: the tolerant mode's run of rejected samples that agree with one another (re-acquisition)
+    _reacq: Reacquirer
     n_saturated: int
     n_rejected: int
     consecutive_rejected: int
@@ -114,6 +120,7 @@ class PoseChecks:
         P[lay.P_ACC_RUNAWAY] = _bound(acc_runaway, "acc_runaway [m/s²]", 0.0)
         P[lay.P_OMEGA_MAX], P[lay.P_V_MAX], P[lay.P_POS_MAX] = OMEGA_MAX, V_MAX, POS_MAX
         self._clock_run, self._clock_key = [], (math.nan, math.nan)
+        self._reacq = Reacquirer()
 
     @property
     def tensor_max(self) -> float:
@@ -181,18 +188,45 @@ class PoseChecks:
             return "position jump"
         return ""
 
-    def _screen(self, tf: float, arrs: list[FloatArray]) -> tuple[Any, ...]:
-        """Tolerant mode: the sample, or the prediction in its place (counted)."""
+    def _screen(self, tf: float, arrs: list[FloatArray]) -> tuple[tuple[Any, ...], bool]:
+        """Tolerant mode: (the sample or the prediction in its place, re-acquired?).
+
+        A rejected sample is replaced by the prediction (counted); (the sample, True) when the
+        gate re-acquires on it (a recovery at this update). As the orientation controller's
+        gate: ``gate.reacquire_after`` valid rejected samples in a row that agree with one
+        another (attitude, rate, and position within ``max_position_jump``) re-acquire; with
+        ``recovery="off"`` that raises instead.
+        """
         S = self.S
         have = S[lay.HOLD] > 0.0
         pr = S[lay.PRED : lay.PRED + 13]
         reason = self._problem(arrs, pr if have else None)
         if not reason:
             self.consecutive_rejected = 0
+            self._reacq.clear()
             S[lay.REJECTED] = 0.0
-            return tuple(arrs)
+            return tuple(arrs), False
         if not have:
             raise InvalidValueError(f"measurement rejected ({reason}) and no prediction yet")
+        gate, off = self._gate, self._recovery == "off"
+        if self._reacq.observe(gate, arrs[0], arrs[2], reason, keep=off, pos=arrs[1],
+                               max_pos_jump=self._max_pos_jump):  # fmt: skip
+            if off:  # it never re-initializes itself: the drifted prediction is an error
+                raise BadMeasurementError(
+                    f"{self._reacq.run} measurements in a row agree with one another but not "
+                    f"with the prediction (last at t = {tf}: {reason}): recovery='off' does "
+                    "not re-acquire on them; call reset, or use a gate with "
+                    "reacquire_after=None to hold the prediction instead",
+                    self._reacq.run,
+                    gate.reacquire_after or 0,
+                )
+            n = self.consecutive_rejected
+            self.consecutive_rejected = 0
+            self.events.append((tf, "reacquired", f"after {n} rejected samples ({reason})"))
+            _log.warning("pose measurement gate re-acquired at t = %.6g s after %d rejected "
+                         "samples (%s)", tf, n, reason)  # fmt: skip
+            S[lay.REJECTED] = 0.0
+            return tuple(arrs), True
         self.n_rejected += 1
         self.consecutive_rejected += 1
         self.events.append((tf, "rejected", reason))
@@ -203,7 +237,7 @@ class PoseChecks:
                 self._gate.max_consecutive,
             )
         S[lay.REJECTED] = 1.0
-        return pr[:4].copy(), pr[4:7].copy(), pr[7:10].copy(), pr[10:13].copy()
+        return (pr[:4].copy(), pr[4:7].copy(), pr[7:10].copy(), pr[10:13].copy()), False
 
     def _clock_jump(self, tf: float, valid: bool) -> bool:
         """False for a clock step within max_time_gap; True when a far sample re-acquires it.
@@ -265,18 +299,22 @@ class PoseChecks:
         if hold:  # only valid samples count towards re-acquiring the clock
             arrs = self._arrays(lam, pos, omega_body, v_body)
             clock = self._clock_jump(tf, not self._problem(arrs, None))
+            reacquired = False
             if self.initialized and not clock:
-                arrs = list(self._screen(tf, arrs))
+                screened, reacquired = self._screen(tf, arrs)
+                arrs = list(screened)
             lam_u, p, om, vel = self._checked(*arrs)
         else:
             lam_u, p, om, vel = self._checked(lam, pos, omega_body, v_body)
-            clock = self._clock_jump(tf, True)
+            clock, reacquired = self._clock_jump(tf, True), False
         S[lay.RECOVERED] = 0.0  # the flag is this update's (the kernel path clears it too)
         if S[lay.SIGN] == 0.0:
             self._reinit(tf, lam_u, p, om, vel)
         if clock:
             self.consecutive_rejected = 0
             self._recover(tf, lam_u, p, om, vel, _RECLOCK)
+        elif reacquired:
+            self._recover(tf, lam_u, p, om, vel, _REGATE)
         elif S[lay.PENDING] != 0.0:
             self._recover(tf, lam_u, p, om, vel,
                           f"runaway (ω0 = {S[lay.W0]:.4g}, t = {S[lay.TEN]:.4g})")  # fmt: skip
