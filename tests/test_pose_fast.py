@@ -224,3 +224,73 @@ def test_controller_arrays_stay_one_after_copies():
         b = d.update(t, s.lam, s.pos, s.omega_body, s.v_body, 1e-3)
         np.testing.assert_array_equal(a, b)
         np.testing.assert_array_equal(c.S, d.S)
+
+
+@pytest.mark.parametrize("kind", ["pose", "orientation"])
+def test_a_copied_or_pickled_loop_runs_on_its_own(kind):
+    """copy.deepcopy and pickle give a loop on copies of the arm and controller that continues
+    as the original does (it returned the q̈ of the step before the copy, its work arrays no
+    longer the kernel's)."""
+    from manipquat import OrientationController
+
+    m = Manipulator.from_example_robot_data("ur5")
+    s = m.end_link(Q_UR5, np.zeros(6))
+    if kind == "pose":
+        c = PoseController(_program(s), 8.0, 16.0, 10.0, 25.0)
+        c.reset(0.0, s.lam, s.pos, s.omega_body, s.v_body)
+    else:
+        c = OrientationController(_program(s).turn, 4.0, 8.0)
+        c.reset(0.0, s.lam, s.omega_body)
+    loop = FastLoop(m, c)
+    h, q, dq = 1e-3, Q_UR5.copy(), np.full(6, 0.05)
+    loop.step(0.0, q, dq, h)
+    for twin in (copy.deepcopy(loop), pickle.loads(pickle.dumps(loop))):
+        assert twin.controller is not c and twin.m is not m
+        a = twin.step(h, q, dq, h)
+        b = copy.deepcopy(loop).step(h, q, dq, h)  # the original's next step, on a copy
+        np.testing.assert_array_equal(a, b)
+        assert np.abs(a).max() > 1e-3  # a real command
+
+
+def test_times_the_kernel_cannot_take_get_the_updates_errors():
+    """A huge int time and a non-finite dt: InvalidTimeError naming t / dt from the fused step as
+    from update (before: numba's TypeError, an OverflowError, or 't:' for a bad dt when the
+    program is evaluated in Python)."""
+    for kind in ("line", "waypoints"):
+        loop, _m1, c1, _m2, c2 = _pair("ur5", Q_UR5, kind)
+        q, dq = Q_UR5, np.zeros(6)
+        s = _m2.end_link(q, dq)
+        for call in (lambda t, h: loop.step(t, q, dq, h),
+                     lambda t, h: c2.update(t, s.lam, s.pos, s.omega_body, s.v_body, h)):  # fmt: skip
+            with pytest.raises(InvalidTimeError, match="^t:"):
+                call(10**400, 1e-3)
+            for bad in (np.nan, np.inf, -1e-3):
+                with pytest.raises(InvalidTimeError, match="^dt:"):
+                    call(0.0, bad)
+
+
+def test_last_singularity_is_the_pose_jacobians_after_a_pose_solve():
+    """After pose_joint_accelerations or a fused pose step, last_singularity is σ_min of the
+    6 x n LOCAL Jacobian (SVD of Pinocchio's frame Jacobian); after joint_accelerations, of the
+    3 x n angular one. Before: the angular one after a pose solve, nan after a fused step."""
+    import pinocchio as pin
+
+    q = np.array([0.0, -1.2, 1.5, -1.6, 0.02, 0.3])  # near the wrist singularity
+    dq = np.full(6, 0.1)
+    loop, m1, c1, m2, c2 = _pair("ur5", q)
+    m = Manipulator.from_example_robot_data("ur5")
+    d = m.model.createData()
+    pin.computeJointJacobians(m.model, d, q)
+    pin.updateFramePlacements(m.model, d)
+    jac = pin.getFrameJacobian(m.model, d, m.frame_id, pin.ReferenceFrame.LOCAL)
+    sigma6 = np.linalg.svd(jac, compute_uv=False)[-1]
+    sigma3 = np.linalg.svd(jac[3:], compute_uv=False)[-1]
+    assert sigma6 < 0.5 * sigma3  # the two differ here
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SingularityWarning)
+        loop.step(0.0, q, dq, 1e-3)
+        _three_calls(m2, c2, 0.0, q, dq, 1e-3)
+    assert m1.last_singularity == pytest.approx(sigma6, rel=1e-9)
+    assert m2.last_singularity == pytest.approx(sigma6, rel=1e-9)
+    m2.joint_accelerations(q, dq, np.zeros(3))
+    assert m2.last_singularity == pytest.approx(sigma3, rel=1e-9)

@@ -257,6 +257,8 @@ class PoseController(PoseChecks):
                 fill = self._fill_program
 
                 def run(t: Any, h: Any, lam: Any, p: Any, om: Any, vel: Any, out: Any) -> int:
+                    if not 0.0 < h <= DT_MAX:  # the checked path names dt (the program, t)
+                        return BAD_INPUT
                     fill(t, h)
                     code: int = kp(t, h, lam, p, om, vel, C, out)
                     return code

@@ -96,6 +96,7 @@ class ManipulatorEngine(JointModel):
         self._key_dq: bytes | None = None
         self._state: EndLinkState | None = None
         self._last_state: EndLinkState | None = None
+        self._last_pose = False  # the last solve: the 6 x n pose map (True) or ε's 3 x n one
         self._warn_armed = True
         self._new_episode(None)
         self._select_kernels()
@@ -122,9 +123,20 @@ class ManipulatorEngine(JointModel):
 
     @property
     def last_singularity(self) -> float:
-        """σ_min(J) of the calling thread's last :meth:`joint_accelerations` call (nan before)."""
-        st = _threads.here(self)._last_state
-        return math.nan if st is None else st.singularity
+        """σ_min(J) of the calling thread's last solve (nan before the first).
+
+        J is the 3 x n angular Jacobian after :meth:`joint_accelerations`, the 6 x n LOCAL
+        Jacobian after ``pose_joint_accelerations`` or a fused pose step.
+        """
+        here = _threads.here(self)
+        st = here._last_state
+        if st is None:
+            return math.nan
+        if here._last_pose:
+            from .pose import pose_singularity
+
+            return pose_singularity(here, st)
+        return float(st.singularity)
 
     @property
     def last_damped(self) -> bool:
@@ -406,7 +418,7 @@ class ManipulatorEngine(JointModel):
             code = ep(buf, ea, body, qa, dqa, self._M, out)
         else:
             code = self._k_joint_accelerations(buf, ea, body, qa, dqa, self._M, out)
-        self._last_state = s
+        self._last_state, self._last_pose = s, False
         if code == OK:
             self._damped = False
             self._warn_armed = True

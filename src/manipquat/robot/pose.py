@@ -156,7 +156,7 @@ def pose_joint_accelerations(m: Any, q: Any, dq: Any, cmd: Any) -> FloatArray:
             m._k_pose_joint_accelerations, d["_buf"], d["_pose"], za[:6], za, za, m._M, z
         )
     code = ep(d["_buf"], d["_pose"], c, qa, dqa, m._M, out)
-    m._last_state = s
+    m._last_state, m._last_pose = s, True
     if code == OK:
         m._damped = False
         m._warn_armed = True

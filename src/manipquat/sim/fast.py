@@ -51,7 +51,7 @@ from ..kernels.solve import PUSHES_LIMIT
 from ..kernels.status import status_error
 from ..robot import posture as _posture
 from ._fast_run import _TO_CONTROLLER, ArmRun, RigidRun, Run
-from .fast_pose import PoseFastLoop
+from .fast_pose import PoseFastLoop, rebuilt
 from .plants import ManipulatorPlant, RigidBody
 from .result import SimResult, check_step_cap, step_count
 
@@ -177,6 +177,10 @@ class FastLoop:
             _posture.warn_limits(m, q, dq, self._ddq)
         self._done(code)
         return self._ddq.copy()
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Copies and pickles: a new loop on (copies of) the manipulator and the controller."""
+        return rebuilt, (FastLoop, self.m, self.controller, self.backend, self._work.copy())
 
     def _rebind(self, engine: Any) -> Any:
         """The step for the controller's new engine: the kernel's, or the three calls."""

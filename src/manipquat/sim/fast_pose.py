@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..control.engine import DT_MAX
 from ..control.pose import PoseController
 from ..exceptions import ConfigError
 from ..kernels import pose_loop as kp
@@ -33,7 +34,24 @@ __all__ = ["PoseFastLoop"]
 _ND = np.ndarray
 _F64 = np.dtype(np.float64)
 _C1 = (8,)  # the strides of a contiguous float64 vector
-_PLAIN_REAL = (float, int, np.float64)
+_FLOATS = (float, np.float64)  # times the kernel takes as they are (an int: the three calls)
+
+
+class _Kinematics:
+    """The packed kinematics of the last fused step, what ``last_singularity`` reads after it.
+
+    ``_buf`` and ``_pose`` as an EndLinkState has them (views of the loop's work array).
+    """
+
+    def __init__(self, buf: Any, pose: Any) -> None:
+        self._buf, self._pose = buf, pose
+
+
+def rebuilt(cls: Any, manipulator: Any, controller: Any, backend: str, work: Any) -> Any:
+    """A fused loop made again (copy, pickle) with its last command and q̈ (``work``)."""
+    loop = cls(manipulator, controller, backend)
+    loop._work[:] = work
+    return loop
 
 
 class PoseFastLoop:
@@ -74,6 +92,7 @@ class PoseFastLoop:
         self._shape = (n,)
         self._work = np.zeros(kp.work_len(n))  # command, q̈, kinematics (kernels.pose_loop)
         self._cmd, self._ddq, self._buf, self._pose = kp.work_parts(self._work, n)
+        self._kin = _Kinematics(self._buf, self._pose)
         self._kernel = guarded(select(kp.pose_control_step, name),
                                kp.TO_CONTROLLER + NONFINITE_STATE)  # fmt: skip
         self._ep: Any = None  # the entry point, built at the first step (the views' types)
@@ -108,7 +127,12 @@ class PoseFastLoop:
         ):
             q, dq = self._vectors(q, dq)
         c = self.controller
-        if c._run is None or type(t) not in _PLAIN_REAL or type(dt) not in _PLAIN_REAL:
+        if (
+            c._run is None
+            or type(t) not in _FLOATS
+            or type(dt) not in _FLOATS
+            or not 0.0 < dt <= DT_MAX
+        ):
             return self._step_calls(t, q, dq, dt)  # limits, the tolerant mode, odd times
         if c._native is None:
             c._fill_program(t, dt)  # G at t, t + h/2, t + h (a program evaluated in Python)
@@ -117,10 +141,8 @@ class PoseFastLoop:
         if views is not self._views:  # the first step, or a new Data: bind the kernel to it
             self._bind(views, q, dq)
         ep, ri, ti, jw, djw, W, C, M, work = self._args
-        try:
-            code = ep(t, dt, ri, ti, jw, djw, W, q, dq, C, M, work)
-        except OverflowError:  # a time the kernel cannot take (a huge int)
-            code = kp.TO_CONTROLLER
+        code = ep(t, dt, ri, ti, jw, djw, W, q, dq, C, M, work)
+        m._last_state, m._last_pose = self._kin, True  # last_singularity reads it if asked
         if code == OK:
             m._damped = False
             m._warn_armed = True
@@ -146,6 +168,10 @@ class PoseFastLoop:
                                    m._M, self._work)  # fmt: skip
         self._views = views
         self._args = (self._ep, ri, ti, jw, djw, m._W, c._C, m._M, self._work)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Copies and pickles: a new loop on (copies of) the manipulator and the controller."""
+        return rebuilt, (type(self), self.m, self.controller, self.backend, self._work.copy())
 
     def _step_calls(self, t: float, q: Any, dq: Any, dt: float) -> Any:
         """The documented loop: end_link, controller.update, pose_joint_accelerations."""
