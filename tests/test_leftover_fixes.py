@@ -58,6 +58,9 @@ BAD_DYNAMICS = [
     ("mass_scale", [[1.0, 1.0, 1.0]]),
     ("mass_scale", [1.0, [1.0, 2.0], 1.0]),
     ("mass_scale", 1 + 2j),
+    ("mass_scale", 10**400),
+    ("mass_scale", 1e308),
+    ("payload_mass", 1e308),
     ("payload_mass", "x"),
     ("payload_mass", math.nan),
     ("payload_mass", -1.0),
@@ -105,6 +108,8 @@ BAD_PARTS = [
     (ModelMismatch, "mass_scale", 0.0),
     (ModelMismatch, "mass_scale", (1.0, -1.0, 1.0)),
     (ModelMismatch, "mass_scale", (1.0, "2", 1.0)),
+    (ModelMismatch, "mass_scale", 1e308),
+    (ModelMismatch, "payload_mass", 1e308),
     (Friction, "viscous", "x"),
     (Friction, "viscous", -1.0),
     (Friction, "coulomb", (0.1, math.nan, 0.1)),
@@ -133,7 +138,8 @@ def test_model_mismatch_random_checks_its_arguments() -> None:
     """ModelMismatch.random: n, seed and spread are checked (before: int("x") raised bare)."""
     for kwargs, name in (({"n": "x"}, "n"), ({"n": 3, "seed": -1}, "seed"),
                          ({"n": 3, "spread": "big"}, "spread"), ({"n": 3, "spread": 1.0},
-                                                                 "spread")):  # fmt: skip
+                                                                 "spread"),
+                         ({"n": 10**400}, "n"), ({"n": 10**12}, "n")):  # fmt: skip
         with pytest.raises(ConfigError) as exc_info:
             ModelMismatch.random(**kwargs)
         _one_line_error(exc_info, name)

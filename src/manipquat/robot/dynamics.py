@@ -58,21 +58,32 @@ def _shown(x: Any) -> str:
     return r if len(r) <= 60 else r[:57] + "..."
 
 
+#: the largest factor ``mass_scale`` may put on a link's mass (a model off by more is no model)
+MAX_MASS_SCALE = 1e3
+#: the largest payload [kg] (10 t: beyond any arm's; larger values are unit errors)
+MAX_PAYLOAD = 1e4
+
+
 def _mass_scale(x: Any, names: tuple[str, ...]) -> FloatArray:
-    """``mass_scale`` as one factor per controlled joint, each finite and > 0."""
+    """``mass_scale`` as one factor per controlled joint, each in (0, MAX_MASS_SCALE]."""
     n = len(names)
-    real = (
-        not isinstance(x, (bool, np.bool_))
-        and numeric(x)
-        and np.asarray(x).dtype.kind in "fiu"  # no strings of digits, bools or objects
-    )
-    a = np.asarray(x, dtype=np.float64) if real else np.empty(0)
+    try:
+        real = (
+            not isinstance(x, (bool, np.bool_))
+            and numeric(x)
+            and np.asarray(x).dtype.kind in "fiu"  # no strings of digits, bools or objects
+        )
+        a = np.asarray(x, dtype=np.float64) if real else np.empty(0)
+    except (OverflowError, ValueError):  # an int beyond the float range, a ragged list
+        a = np.empty(0)
     if a.ndim == 0:
         a = np.full(n, float(a))
-    if a.shape != (n,) or not np.isfinite(a).all() or not (a > 0.0).all():
+    if a.shape != (n,) or not np.isfinite(a).all() or not (a > 0.0).all() or not (
+        a <= MAX_MASS_SCALE
+    ).all():
         raise InvalidValueError(
-            f"mass_scale: expected a factor > 0 or {n} factors (one per controlled joint: "
-            f"{', '.join(names)}), got {_shown(x)}"
+            f"mass_scale: expected a factor in (0, {MAX_MASS_SCALE:g}] or {n} factors (one per "
+            f"controlled joint: {', '.join(names)}), got {_shown(x)}"
         )
     return a
 
@@ -151,8 +162,10 @@ class RigidBodyDynamics:
             rot = np.zeros((3, 3)) if payload_inertia is None else _inertia(payload_inertia)
         except TypeError as exc:
             raise InvalidValueError(str(exc)) from None
-        if mass < 0.0:
-            raise InvalidValueError(f"payload_mass: expected a mass >= 0 [kg], got {mass}")
+        if not 0.0 <= mass <= MAX_PAYLOAD:
+            raise InvalidValueError(
+                f"payload_mass: expected a mass in [0, {MAX_PAYLOAD:g}] kg, got {mass}"
+            )
         scale = _mass_scale(mass_scale, self._names)
         perturbed = mass > 0.0 or not np.all(scale == 1.0)
         self.model = pin.Model(base) if perturbed else base

@@ -27,6 +27,7 @@ made by hand. The same sensors, limits and :class:`~manipquat.sim.SimResult` as 
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -37,6 +38,7 @@ import numpy as np
 from .. import _validate as v
 from .._validate import FloatArray
 from ..exceptions import ConfigError, InvalidTimeError, ManipQuatError
+from ..robot.dynamics import MAX_MASS_SCALE, MAX_PAYLOAD
 from .plants import ManipulatorPlant, Measurement
 
 __all__ = ["DynamicsPlant", "Friction", "ModelMismatch", "TorqueChannel", "TorquePlant"]
@@ -58,14 +60,16 @@ class ModelMismatch:
     mass_scale: float | tuple[float, ...] = 1.0
 
     def __post_init__(self) -> None:
-        _set(self, "payload_mass", _number(self.payload_mass, "mismatch.payload_mass"))
+        _set(self, "payload_mass",
+             _number(self.payload_mass, "mismatch.payload_mass", most=MAX_PAYLOAD))  # fmt: skip
         com = _values(self.payload_com, "mismatch.payload_com", sign=None)
         if not (isinstance(com, tuple) and len(com) == 3):
             raise ConfigError(
                 f"mismatch.payload_com: expected 3 values (x, y, z) [m], got {self.payload_com!r}"
             )
         _set(self, "payload_com", com)
-        _set(self, "mass_scale", _values(self.mass_scale, "mismatch.mass_scale", sign=1))
+        scale = _values(self.mass_scale, "mismatch.mass_scale", sign=1, most=MAX_MASS_SCALE)
+        _set(self, "mass_scale", scale)
 
     @classmethod
     def random(
@@ -76,7 +80,8 @@ class ModelMismatch:
         s = _number(spread, "spread")
         if not s < 1.0:
             raise ConfigError(f"spread: expected a value in [0, 1), got {s}")
-        f = np.random.default_rng(_count(seed, "seed")).uniform(1.0 - s, 1.0 + s, _count(n, "n"))
+        rng = np.random.default_rng(_count(seed, "seed"))
+        f = rng.uniform(1.0 - s, 1.0 + s, _count(n, "n", MAX_JOINTS))
         return cls(payload_mass, payload_com, tuple(float(x) for x in f))
 
 
@@ -450,27 +455,38 @@ def _set(obj: Any, name: str, value: Any) -> None:
 
 
 def _number(
-    x: Any, what: str, *, sign: int | None = 0, exc: type[ManipQuatError] = ConfigError
-) -> float:
-    """A finite real number: >= 0 (``sign=0``), > 0 (``sign=1``) or any (``None``)."""
+    x: Any, what: str, *, sign: int | None = 0, exc: type[ManipQuatError] = ConfigError,
+    most: float = math.inf,
+) -> float:  # fmt: skip
+    """A finite real number <= ``most``: >= 0 (``sign=0``), > 0 (``sign=1``) or any (``None``)."""
     try:
         val = v.finite_float(x, what, exc)
     except TypeError as err:  # a string, a bool, None: ours, in one line
         raise exc(str(err)) from None
     if sign is not None and not (val > 0.0 if sign else val >= 0.0):
         raise exc(f"{what}: expected a value {'> 0' if sign else '>= 0'}, got {val}")
+    if not val <= most:
+        raise exc(f"{what}: expected a value <= {most:g}, got {val}")
     return val
 
 
-def _values(x: Any, what: str, *, sign: int | None = 0) -> float | tuple[float, ...]:
+def _values(x: Any, what: str, *, sign: int | None = 0,
+            most: float = math.inf) -> float | tuple[float, ...]:  # fmt: skip
     """A number, or a flat sequence of numbers each checked by :func:`_number`."""
     if isinstance(x, (list, tuple)) or (isinstance(x, np.ndarray) and x.ndim == 1):
-        return tuple(_number(e, f"{what}[{i}]", sign=sign) for i, e in enumerate(x))
-    return _number(x, what, sign=sign)
+        return tuple(_number(e, f"{what}[{i}]", sign=sign, most=most) for i, e in enumerate(x))
+    return _number(x, what, sign=sign, most=most)
 
 
-def _count(x: Any, what: str) -> int:
-    """An integer >= 0 (a seed, a number of joints)."""
+#: the most joints ModelMismatch.random draws factors for
+MAX_JOINTS = 10_000
+
+
+def _count(x: Any, what: str, most: int | None = None) -> int:
+    """An integer >= 0 (a seed, a number of joints: at most ``most``)."""
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)) or x < 0:
         raise ConfigError(f"{what}: expected an integer >= 0, got {x!r}")
+    if most is not None and x > most:
+        shown = repr(x) if len(repr(x)) <= 24 else repr(x)[:21] + "..."
+        raise ConfigError(f"{what}: expected at most {most}, got {shown}")
     return int(x)
