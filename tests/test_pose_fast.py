@@ -257,15 +257,21 @@ def test_times_the_kernel_cannot_take_get_the_updates_errors():
     from update (before: numba's TypeError, an OverflowError, or 't:' for a bad dt when the
     program is evaluated in Python)."""
     for kind in ("line", "waypoints"):
-        loop, _m1, c1, _m2, c2 = _pair("ur5", Q_UR5, kind)
+        loop, _, _, m2, c2 = _pair("ur5", Q_UR5, kind)
         q, dq = Q_UR5, np.zeros(6)
-        s = _m2.end_link(q, dq)
-        for call in (lambda t, h: loop.step(t, q, dq, h),
-                     lambda t, h: c2.update(t, s.lam, s.pos, s.omega_body, s.v_body, h)):  # fmt: skip
-            with pytest.raises(InvalidTimeError, match="^t:"):
+        s = m2.end_link(q, dq)
+
+        def fused(t, h, loop=loop, q=q, dq=dq):
+            return loop.step(t, q, dq, h)
+
+        def update(t, h, c2=c2, s=s):
+            return c2.update(t, s.lam, s.pos, s.omega_body, s.v_body, h)
+
+        for call in (fused, update):
+            with pytest.raises(InvalidTimeError, match=r"^t:"):
                 call(10**400, 1e-3)
             for bad in (np.nan, np.inf, -1e-3):
-                with pytest.raises(InvalidTimeError, match="^dt:"):
+                with pytest.raises(InvalidTimeError, match=r"^dt:"):
                     call(0.0, bad)
 
 
@@ -277,7 +283,7 @@ def test_last_singularity_is_the_pose_jacobians_after_a_pose_solve():
 
     q = np.array([0.0, -1.2, 1.5, -1.6, 0.02, 0.3])  # near the wrist singularity
     dq = np.full(6, 0.1)
-    loop, m1, c1, m2, c2 = _pair("ur5", q)
+    loop, m1, _, m2, c2 = _pair("ur5", q)
     m = Manipulator.from_example_robot_data("ur5")
     d = m.model.createData()
     pin.computeJointJacobians(m.model, d, q)

@@ -196,3 +196,17 @@ def test_recovery_in_both_loops_reanchors_the_closed_form(ur5, kw, duration):
     np.testing.assert_array_equal(samp.tensor[rec], 1.0)
     np.testing.assert_allclose(samp.predicted[rec], samp.error[rec], rtol=0, atol=1e-14)
     assert cont.deviation() <= 1e-9 and samp.deviation() <= 5e-4
+
+
+def test_mujoco_runs_a_pose_controller_sampled_by_default(ur5):
+    """mode=None picks what it picks for orientation: sampled for MuJoCo (which steps itself),
+    the same numbers as mode="sampled"; continuous for the kinematic arm."""
+    pytest.importorskip("mujoco")
+    ctrl = PoseController(_program(ur5), *GAINS)
+    auto = simulate(ur5, ctrl, Q0, duration=0.02, dt=1e-3, plant="mujoco")
+    ctrl = PoseController(_program(ur5), *GAINS)
+    same = simulate(ur5, ctrl, Q0, duration=0.02, dt=1e-3, plant="mujoco", mode="sampled")
+    assert auto.meta["mode"] == "sampled"
+    np.testing.assert_array_equal(auto.q, same.q)
+    ctrl = PoseController(_program(ur5), *GAINS)
+    assert simulate(ur5, ctrl, Q0, duration=0.02, dt=1e-3).meta["mode"] == "continuous"

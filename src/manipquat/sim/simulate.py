@@ -159,6 +159,8 @@ def simulate(
         from .pose import check_pose_options, simulate_pose
         from .pose_sampled import simulate_pose_sampled
 
+        if mode is None:  # as for orientation: sampled for a plant that steps itself (MuJoCo)
+            mode = default_mode(plant)
         check_pose_options(mode, engine, sensor, sensors, actuator, disturbance)
         kw: dict[str, Any] = {"control_dt": control_dt} if mode == "sampled" else {}
         run = (simulate_pose_sampled if mode == "sampled" else simulate_pose)(
