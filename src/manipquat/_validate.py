@@ -31,6 +31,13 @@ FloatArray = NDArray[np.float64]
 
 _REAL_KINDS = "fiu"  # numpy dtype kinds accepted as real numbers (float, signed, unsigned)
 
+#: the range of a factor on a link's mass (robot.dynamics, sim.dynamics): a model off by more
+#: than 1000x either way is no model of the arm
+MIN_MASS_SCALE, MAX_MASS_SCALE = 1e-3, 1e3
+#: the largest payload [kg] (10 t: beyond any arm's; larger values are unit errors) and the
+#: farthest its centre of mass may sit from the end frame [m]
+MAX_PAYLOAD, MAX_PAYLOAD_OFFSET = 1e4, 100.0
+
 
 def _to_float_array(x: Any, name: str) -> FloatArray:
     if isinstance(x, (str, bytes)):

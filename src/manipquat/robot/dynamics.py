@@ -58,10 +58,8 @@ def _shown(x: Any) -> str:
     return r if len(r) <= 60 else r[:57] + "..."
 
 
-#: the largest factor ``mass_scale`` may put on a link's mass (a model off by more is no model)
-MAX_MASS_SCALE = 1e3
-#: the largest payload [kg] (10 t: beyond any arm's; larger values are unit errors)
-MAX_PAYLOAD = 1e4
+MIN_MASS_SCALE, MAX_MASS_SCALE = v.MIN_MASS_SCALE, v.MAX_MASS_SCALE
+MAX_PAYLOAD, MAX_PAYLOAD_OFFSET = v.MAX_PAYLOAD, v.MAX_PAYLOAD_OFFSET
 
 
 def _mass_scale(x: Any, names: tuple[str, ...]) -> FloatArray:
@@ -78,12 +76,10 @@ def _mass_scale(x: Any, names: tuple[str, ...]) -> FloatArray:
         a = np.empty(0)
     if a.ndim == 0:
         a = np.full(n, float(a))
-    if a.shape != (n,) or not np.isfinite(a).all() or not (a > 0.0).all() or not (
-        a <= MAX_MASS_SCALE
-    ).all():
+    if a.shape != (n,) or not ((a >= MIN_MASS_SCALE) & (a <= MAX_MASS_SCALE)).all():
         raise InvalidValueError(
-            f"mass_scale: expected a factor in (0, {MAX_MASS_SCALE:g}] or {n} factors (one per "
-            f"controlled joint: {', '.join(names)}), got {_shown(x)}"
+            f"mass_scale: expected a factor in [{MIN_MASS_SCALE:g}, {MAX_MASS_SCALE:g}] or {n} "
+            f"factors (one per controlled joint: {', '.join(names)}), got {_shown(x)}"
         )
     return a
 
@@ -165,6 +161,11 @@ class RigidBodyDynamics:
         if not 0.0 <= mass <= MAX_PAYLOAD:
             raise InvalidValueError(
                 f"payload_mass: expected a mass in [0, {MAX_PAYLOAD:g}] kg, got {mass}"
+            )
+        if not float(np.abs(com).max()) <= MAX_PAYLOAD_OFFSET:
+            raise InvalidValueError(
+                f"payload_com: expected coordinates within ±{MAX_PAYLOAD_OFFSET:g} m of the end "
+                f"frame, got {com.tolist()}"
             )
         scale = _mass_scale(mass_scale, self._names)
         perturbed = mass > 0.0 or not np.all(scale == 1.0)

@@ -38,7 +38,6 @@ import numpy as np
 from .. import _validate as v
 from .._validate import FloatArray
 from ..exceptions import ConfigError, InvalidTimeError, ManipQuatError
-from ..robot.dynamics import MAX_MASS_SCALE, MAX_PAYLOAD
 from .plants import ManipulatorPlant, Measurement
 
 __all__ = ["DynamicsPlant", "Friction", "ModelMismatch", "TorqueChannel", "TorquePlant"]
@@ -61,14 +60,16 @@ class ModelMismatch:
 
     def __post_init__(self) -> None:
         _set(self, "payload_mass",
-             _number(self.payload_mass, "mismatch.payload_mass", most=MAX_PAYLOAD))  # fmt: skip
-        com = _values(self.payload_com, "mismatch.payload_com", sign=None)
+             _number(self.payload_mass, "mismatch.payload_mass", most=v.MAX_PAYLOAD))  # fmt: skip
+        com = _values(self.payload_com, "mismatch.payload_com", sign=None,
+                      least=-v.MAX_PAYLOAD_OFFSET, most=v.MAX_PAYLOAD_OFFSET)  # fmt: skip
         if not (isinstance(com, tuple) and len(com) == 3):
             raise ConfigError(
                 f"mismatch.payload_com: expected 3 values (x, y, z) [m], got {self.payload_com!r}"
             )
         _set(self, "payload_com", com)
-        scale = _values(self.mass_scale, "mismatch.mass_scale", sign=1, most=MAX_MASS_SCALE)
+        scale = _values(self.mass_scale, "mismatch.mass_scale", sign=1,
+                        least=v.MIN_MASS_SCALE, most=v.MAX_MASS_SCALE)  # fmt: skip
         _set(self, "mass_scale", scale)
 
     @classmethod
@@ -456,26 +457,27 @@ def _set(obj: Any, name: str, value: Any) -> None:
 
 def _number(
     x: Any, what: str, *, sign: int | None = 0, exc: type[ManipQuatError] = ConfigError,
-    most: float = math.inf,
+    least: float = -math.inf, most: float = math.inf,
 ) -> float:  # fmt: skip
-    """A finite real number <= ``most``: >= 0 (``sign=0``), > 0 (``sign=1``) or any (``None``)."""
+    """A finite real number in [least, most]: >= 0 (``sign=0``), > 0 (``sign=1``) or any."""
     try:
         val = v.finite_float(x, what, exc)
     except TypeError as err:  # a string, a bool, None: ours, in one line
         raise exc(str(err)) from None
     if sign is not None and not (val > 0.0 if sign else val >= 0.0):
         raise exc(f"{what}: expected a value {'> 0' if sign else '>= 0'}, got {val}")
-    if not val <= most:
-        raise exc(f"{what}: expected a value <= {most:g}, got {val}")
+    if not least <= val <= most:
+        raise exc(f"{what}: expected a value in [{least:g}, {most:g}], got {val}")
     return val
 
 
-def _values(x: Any, what: str, *, sign: int | None = 0,
+def _values(x: Any, what: str, *, sign: int | None = 0, least: float = -math.inf,
             most: float = math.inf) -> float | tuple[float, ...]:  # fmt: skip
     """A number, or a flat sequence of numbers each checked by :func:`_number`."""
+    kw: dict[str, Any] = {"sign": sign, "least": least, "most": most}
     if isinstance(x, (list, tuple)) or (isinstance(x, np.ndarray) and x.ndim == 1):
-        return tuple(_number(e, f"{what}[{i}]", sign=sign, most=most) for i, e in enumerate(x))
-    return _number(x, what, sign=sign, most=most)
+        return tuple(_number(e, f"{what}[{i}]", **kw) for i, e in enumerate(x))
+    return _number(x, what, **kw)
 
 
 #: the most joints ModelMismatch.random draws factors for
