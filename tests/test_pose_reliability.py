@@ -397,3 +397,22 @@ def test_the_pose_gate_reacquires_a_measurement_that_moved_for_good(offset):
     assert spike.n_recoveries == 0
     with pytest.raises(BadMeasurementError, match="recovery='off'"):
         run(5, recovery="off")
+
+
+def test_an_invalid_sample_does_not_count_towards_reacquiring():
+    """A sample that jumped in attitude but has a NaN or huge velocity or position is held as
+    invalid, not counted: the run goes on past it (before: it counted, re-acquired on it, and
+    the call raised "v_body: expected finite values" with the counters already changed)."""
+    from manipquat.control.gate import MeasurementGate
+
+    gate = MeasurementGate(max_consecutive=20, reacquire_after=3)
+    lam_off = Q.mul(Q.from_axis_angle([0.0, 0.0, 1.0], math.pi / 2), LAM)
+    for bad in ({"vel": np.full(3, np.nan)}, {"vel": np.array([1e5, 0.0, 0.0])},
+                {"pos": np.array([1e7, 0.0, 0.0])}):  # fmt: skip
+        c = _started(10, on_bad_measurement="hold", gate=gate)
+        for i in range(10, 12):
+            c.update(i * H, lam_off, POS, Z, Z, H)
+        c.update(12 * H, lam_off, bad.get("pos", POS), Z, bad.get("vel", Z), H)  # held
+        assert c.n_recoveries == 0 and c.consecutive_rejected == 3
+        c.update(13 * H, lam_off, POS, Z, Z, H)  # the third valid one: re-acquired
+        assert c.n_recoveries == 1 and c.consecutive_rejected == 0

@@ -52,8 +52,9 @@ class MeasurementGate:
         max_rate_jump: [rad/s], > 0; ``math.inf`` disables the check.
         max_consecutive: >= 1 rejections in a row before raising.
         reacquire_after: >= 1 agreeing valid rejected samples in a row before the gate
-            re-acquires on the measurement (it must not exceed ``max_consecutive`` to take
-            effect), or ``None`` (never re-acquire). A controller with ``recovery="off"``
+            re-acquires on the measurement (at most ``max_consecutive`` + 1 to take effect: the
+            sample after ``max_consecutive`` rejections raises unless it re-acquires), or
+            ``None`` (never re-acquire). A controller with ``recovery="off"``
             raises :class:`BadMeasurementError` there instead (it never re-initializes
             itself).
     """

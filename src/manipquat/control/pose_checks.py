@@ -42,7 +42,7 @@ from ..kernels import pose_layout as lay
 from ..kernels.layout import BAD_INPUT, NONFINITE_STATE, OK, RECOVERY_DUE
 from ..paper import pose as pp
 from .engine import DT_MAX, OMEGA_MAX
-from .gate import MeasurementGate, Reacquirer
+from .gate import JUMP_REASONS, MeasurementGate, Reacquirer
 from .reference import CLOCK_REACQUIRE_AFTER
 from .settings import _bound
 
@@ -174,16 +174,22 @@ class PoseChecks:
         return arrs
 
     def _problem(self, arrs: list[FloatArray], pr: FloatArray | None) -> str:
-        """Why the tolerant mode rejects a sample ('' if it takes it); ``pr`` the prediction."""
+        """Why the tolerant mode rejects a sample ('' if it takes it); ``pr`` the prediction.
+
+        An invalid sample (non-finite, out of range) is named before a jump, so that only a
+        valid sample counts towards re-acquiring (:class:`~manipquat.control.gate.Reacquirer`).
+        """
         ok, _, reason = self._gate.check(arrs[0], arrs[2], None if pr is None else pr[:4],
                                          None if pr is None else pr[7:10])  # fmt: skip
-        if not ok:
-            return reason
+        if not ok and reason not in JUMP_REASONS:
+            return reason  # a non-finite or zero quaternion, a non-finite rate
         if not (np.isfinite(arrs[1]).all() and np.isfinite(arrs[3]).all()):
             return "non-finite position or velocity"
         if not (_norm(arrs[2]) <= OMEGA_MAX and _norm(arrs[3]) <= V_MAX
                 and _norm(arrs[1]) <= POS_MAX):  # fmt: skip
             return "rate, velocity or position out of range"
+        if not ok:
+            return reason  # an attitude or rate jump of a valid sample
         if pr is not None and not _norm(arrs[1] - pr[4:7]) <= self._max_pos_jump:
             return "position jump"
         return ""
