@@ -300,3 +300,38 @@ def test_last_singularity_is_the_pose_jacobians_after_a_pose_solve():
     assert m2.last_singularity == pytest.approx(sigma6, rel=1e-9)
     m2.joint_accelerations(q, dq, np.zeros(3))
     assert m2.last_singularity == pytest.approx(sigma3, rel=1e-9)
+
+
+def test_copies_ask_for_the_backend_asked_for_and_last_singularity_follows_the_fused_step():
+    """A FastLoop copied after its controller changed set-up (configure: the three calls now)
+    still copies (it asked for backend='numba' again and was refused); a pickle made with numba
+    loads where numba is switched off (backend 'python'); after an orientation fused step
+    last_singularity is σ_min of that step's 3 x n angular Jacobian (it kept an older one)."""
+    import subprocess
+    import sys
+
+    from manipquat import ConstantOrientation, OrientationController
+
+    m = Manipulator.from_example_robot_data("ur5")
+    s = m.end_link(Q_UR5, np.zeros(6))
+    c = OrientationController(ConstantOrientation(s.lam), 4.0, 8.0)
+    c.reset(0.0, s.lam, s.omega_body)
+    loop = FastLoop(m, c)
+    loop.step(0.0, Q_UR5, np.zeros(6), 1e-3)
+    q2 = Q_UR5 + 0.3
+    m.pose_joint_accelerations(Q_UR5, np.zeros(6), np.zeros(6))  # a pose solve first
+    loop.step(1e-3, q2, np.zeros(6), 1e-3)
+    fresh = Manipulator.from_example_robot_data("ur5")
+    assert m.last_singularity == pytest.approx(fresh.end_link(q2, np.zeros(6)).singularity,
+                                               rel=1e-12)  # fmt: skip
+    c.configure(eps_limit=5.0)  # the kernel no longer runs this controller
+    copy.deepcopy(loop).step(2e-3, q2, np.zeros(6), 1e-3)
+    blob = pickle.dumps(_pair("ur5", Q_UR5)[0])
+    code = ("import pickle, sys, numpy as np; loop = pickle.loads(sys.stdin.buffer.read()); "
+            "print(loop.backend, np.isfinite(loop.step(0.0, loop.m.reference_q, "
+            "np.zeros(6), 1e-3)).all())")  # fmt: skip
+    env = {**__import__("os").environ, "MANIPQUAT_DISABLE_NUMBA": "1"}
+    r = subprocess.run([sys.executable, "-c", code], input=blob, capture_output=True, env=env,
+                       timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr.decode()[-2000:]
+    assert r.stdout.decode().split() == ["python", "True"]

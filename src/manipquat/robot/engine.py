@@ -311,6 +311,9 @@ class ManipulatorEngine(JointModel):
             views = self._data_views()
         return views
 
+    #: class default for a manipulator pickled before ``_last_pose`` existed
+    _last_pose = False
+
     # pickling / copying: the kernels, the Data views and the entry points are bound again
     # (for the backend, or "python" where numba is missing); _M and _W are the copy's own
     _UNPICKLED = (

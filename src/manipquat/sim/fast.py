@@ -86,6 +86,18 @@ def _kernel_runs(controller: OrientationController) -> bool:
     return bool(e.native) and bool(e.P[P_ACTIVE] > 0.5)
 
 
+class _Angular:
+    """The kinematics of a fused step's ``buf``, as ``Manipulator.last_singularity`` reads it."""
+
+    def __init__(self, m: Any, buf: Any) -> None:
+        self._m, self._buf = m, buf
+
+    @property
+    def singularity(self) -> float:
+        """σ_min of the 3 x n angular Jacobian of the last fused step."""
+        return float(self._m._k_singularity(self._buf))
+
+
 class FastLoop:
     """The fused real-time control step of a manipulator: (t, q, q̇) -> q̈.
 
@@ -137,11 +149,13 @@ class FastLoop:
         self.controller = controller
         #: ``"numba"`` (compiled kernel) or ``"python"`` (interpreted kernel, or the three calls)
         self.backend = name if native else "python"
+        self._asked = backend  # what a copy asks for again
         n = manipulator.nq
         self._frame = controller.frame
         self._body = controller.frame == "body"
         self._shape = (n,)
         self._buf = np.empty(manipulator._buf_len)
+        self._kin = _Angular(manipulator, self._buf)
         self._work = np.zeros(6 + n)  # ω in the law's frame, ε, q̈ (kernels.loop)
         self._ddq = self._work[6:]
         self._done = controller._kernel_done
@@ -170,6 +184,7 @@ class FastLoop:
                                         self._buf, q, dq, e.S, e.P, m._M, self._work)  # fmt: skip
         code = ep(t, dt, self._body, ri, jw, djw, m._W, self._buf, q, dq, e.S, e.P, m._M,
                   self._work)  # fmt: skip
+        m._last_state, m._last_pose = self._kin, False  # what last_singularity reads
         if code != OK and code != RECOVERY_DUE:
             if code != PUSHES_LIMIT:
                 return self._failed(int(code), t, q, dq, dt)
@@ -180,7 +195,7 @@ class FastLoop:
 
     def __reduce__(self) -> tuple[Any, ...]:
         """Copies and pickles: a new loop on (copies of) the manipulator and the controller."""
-        return rebuilt, (FastLoop, self.m, self.controller, self.backend, self._work.copy())
+        return rebuilt, (FastLoop, self.m, self.controller, self._asked, self._work.copy())
 
     def _rebind(self, engine: Any) -> Any:
         """The step for the controller's new engine: the kernel's, or the three calls."""

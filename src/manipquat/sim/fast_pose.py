@@ -25,7 +25,7 @@ from ..control.engine import DT_MAX
 from ..control.pose import PoseController
 from ..exceptions import ConfigError
 from ..kernels import pose_loop as kp
-from ..kernels._jit import backend_name, entry_point, guarded, select
+from ..kernels._jit import HAVE_NUMBA, backend_name, entry_point, guarded, select
 from ..kernels.layout import NONFINITE_JOINTS, NONFINITE_STATE, OK
 from ..robot.pose import solve_status
 
@@ -48,7 +48,13 @@ class _Kinematics:
 
 
 def rebuilt(cls: Any, manipulator: Any, controller: Any, backend: str, work: Any) -> Any:
-    """A fused loop made again (copy, pickle) with its last command and q̈ (``work``)."""
+    """A fused loop made again (copy, pickle) with its last command and q̈ (``work``).
+
+    ``backend`` is the one asked for at construction; ``"numba"`` becomes ``"python"`` where
+    numba is missing (as the manipulator and the controllers do when unpickled).
+    """
+    if backend == "numba" and not HAVE_NUMBA:
+        backend = "python"
     loop = cls(manipulator, controller, backend)
     loop._work[:] = work
     return loop
@@ -89,6 +95,7 @@ class PoseFastLoop:
         self.controller = controller
         #: ``"numba"`` (compiled kernel) or ``"python"`` (interpreted kernel)
         self.backend = name
+        self._asked = backend  # what a copy asks for again
         self._shape = (n,)
         self._work = np.zeros(kp.work_len(n))  # command, q̈, kinematics (kernels.pose_loop)
         self._cmd, self._ddq, self._buf, self._pose = kp.work_parts(self._work, n)
@@ -171,7 +178,7 @@ class PoseFastLoop:
 
     def __reduce__(self) -> tuple[Any, ...]:
         """Copies and pickles: a new loop on (copies of) the manipulator and the controller."""
-        return rebuilt, (type(self), self.m, self.controller, self.backend, self._work.copy())
+        return rebuilt, (type(self), self.m, self.controller, self._asked, self._work.copy())
 
     def _step_calls(self, t: float, q: Any, dq: Any, dt: float) -> Any:
         """The documented loop: end_link, controller.update, pose_joint_accelerations."""
