@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import _validate as v
 from .._validate import FloatArray
-from ..exceptions import ConfigError
+from ..exceptions import BadMeasurementError, ConfigError
 
 __all__ = ["MeasurementGate", "Reacquirer"]
 
@@ -188,3 +188,19 @@ class Reacquirer:
                 self.clear()
             return True
         return False
+
+
+def refused(run: int, tf: float, reason: str, gate: MeasurementGate,
+            reset: str = "reset(t, lam)") -> BadMeasurementError:  # fmt: skip
+    """The error where a controller with ``recovery="off"`` would re-acquire on ``run`` samples.
+
+    It never re-initializes itself: a prediction that drifted from a measurement stream agreeing
+    with itself is an error the caller settles (``reset``, or a gate that holds the prediction).
+    """
+    return BadMeasurementError(
+        f"{run} measurements in a row agree with one another but not with the prediction (last "
+        f"at t = {tf}: {reason}): recovery='off' does not re-acquire on them; call {reset}, or "
+        "use a gate with reacquire_after=None to hold the prediction instead",
+        run,
+        gate.reacquire_after or 0,
+    )

@@ -42,7 +42,7 @@ from ..kernels import pose_layout as lay
 from ..kernels.layout import BAD_INPUT, NONFINITE_STATE, OK, RECOVERY_DUE
 from ..paper import pose as pp
 from .engine import DT_MAX, OMEGA_MAX
-from .gate import JUMP_REASONS, MeasurementGate, Reacquirer
+from .gate import JUMP_REASONS, MeasurementGate, Reacquirer, refused
 from .reference import CLOCK_REACQUIRE_AFTER
 from .settings import _bound
 
@@ -218,14 +218,7 @@ class PoseChecks:
         if self._reacq.observe(gate, arrs[0], arrs[2], reason, keep=off, pos=arrs[1],
                                max_pos_jump=self._max_pos_jump):  # fmt: skip
             if off:  # it never re-initializes itself: the drifted prediction is an error
-                raise BadMeasurementError(
-                    f"{self._reacq.run} measurements in a row agree with one another but not "
-                    f"with the prediction (last at t = {tf}: {reason}): recovery='off' does "
-                    "not re-acquire on them; call reset, or use a gate with "
-                    "reacquire_after=None to hold the prediction instead",
-                    self._reacq.run,
-                    gate.reacquire_after or 0,
-                )
+                raise refused(self._reacq.run, tf, reason, gate, "reset")
             n = self.consecutive_rejected
             self.consecutive_rejected = 0
             self.events.append((tf, "reacquired", f"after {n} rejected samples ({reason})"))

@@ -39,6 +39,7 @@ from ..frames import Command
 from ..kernels import controller_layout as lay
 from ..paper.laws import LawOutput
 from .engine import DT_MAX
+from .gate import refused
 from .lifecycle import Lifecycle, _check_omega_bound
 from .state import put
 
@@ -342,14 +343,7 @@ class ReferencePath(Lifecycle):
             )
         ):
             if off:  # it never re-initializes itself: the drifted prediction is an error
-                raise BadMeasurementError(
-                    f"{self._reacq.run} measurements in a row agree with one another but not "
-                    f"with the prediction (last at t = {tf}: {reason}): recovery='off' does "
-                    "not re-acquire on them; call reset(t, lam), or use a gate with "
-                    "reacquire_after=None to hold the prediction instead",
-                    self._reacq.run,
-                    gate.reacquire_after or 0,
-                )
+                raise refused(self._reacq.run, tf, reason, gate)
             # the prediction has drifted from a measurement stream that agrees with itself:
             # re-anchor on it (a recovery at this update, module docs of control.gate)
             n = self.consecutive_rejected
