@@ -416,3 +416,21 @@ def test_an_invalid_sample_does_not_count_towards_reacquiring():
         assert c.n_recoveries == 0 and c.consecutive_rejected == 3
         c.update(13 * H, lam_off, POS, Z, Z, H)  # the third valid one: re-acquired
         assert c.n_recoveries == 1 and c.consecutive_rejected == 0
+
+
+def test_the_sample_that_raises_is_not_counted_as_held():
+    """The (max_consecutive + 1)-th rejected sample raises BadMeasurementError and, as in the
+    orientation controller, is not counted as a held one (before: 5 rejections counted and
+    logged for a limit of 4, the raising one among them)."""
+    from manipquat.control.gate import MeasurementGate
+    from manipquat.exceptions import BadMeasurementError
+
+    c = _started(10, on_bad_measurement="hold", gate=MeasurementGate(max_consecutive=4,
+                                                                      reacquire_after=None))  # fmt: skip
+    bad = np.full(4, np.nan)
+    for i in range(10, 14):
+        c.update(i * H, bad, POS, Z, Z, H)
+    with pytest.raises(BadMeasurementError, match="max_consecutive = 4"):
+        c.update(14 * H, bad, POS, Z, Z, H)
+    assert c.n_rejected == 4 and c.consecutive_rejected == 4
+    assert sum(e[1] == "rejected" for e in c.events) == 4

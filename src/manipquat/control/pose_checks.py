@@ -226,15 +226,16 @@ class PoseChecks:
                          "samples (%s)", tf, n, reason)  # fmt: skip
             S[lay.REJECTED] = 0.0
             return tuple(arrs), True
+        if self.consecutive_rejected + 1 > gate.max_consecutive:  # raises: counts nothing
+            raise BadMeasurementError(
+                f"{self.consecutive_rejected + 1} measurements in a row rejected (last at t = "
+                f"{tf}: {reason}); the limit is gate.max_consecutive = {gate.max_consecutive}",
+                self.consecutive_rejected + 1,
+                gate.max_consecutive,
+            )
         self.n_rejected += 1
         self.consecutive_rejected += 1
         self.events.append((tf, "rejected", reason))
-        if self.consecutive_rejected > self._gate.max_consecutive:
-            raise BadMeasurementError(
-                f"{self.consecutive_rejected} measurements rejected in a row (last: {reason})",
-                self.consecutive_rejected,
-                self._gate.max_consecutive,
-            )
         S[lay.REJECTED] = 1.0
         return (pr[:4].copy(), pr[4:7].copy(), pr[7:10].copy(), pr[10:13].copy()), False
 
