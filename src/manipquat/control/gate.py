@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -204,3 +205,25 @@ def refused(run: int, tf: float, reason: str, gate: MeasurementGate,
         run,
         gate.reacquire_after or 0,
     )
+
+
+def count_rejected(owner: Any, tf: float, reason: str, gate: MeasurementGate) -> None:
+    """Count one held (rejected) sample on a controller, or raise past ``gate.max_consecutive``.
+
+    ``owner`` has ``consecutive_rejected``, ``n_rejected`` and ``events``; the sample that raises
+    is not counted (both controllers' tolerant modes).
+
+    Raises:
+        BadMeasurementError: ``max_consecutive`` samples in a row were held already.
+    """
+    n = owner.consecutive_rejected + 1
+    if n > gate.max_consecutive:
+        raise BadMeasurementError(
+            f"{n} measurements in a row rejected (last at t = {tf}: {reason}); the limit is "
+            f"gate.max_consecutive = {gate.max_consecutive}",
+            n,
+            gate.max_consecutive,
+        )
+    owner.consecutive_rejected = n
+    owner.n_rejected += 1
+    owner.events.append((tf, "rejected", reason))

@@ -32,7 +32,6 @@ import numpy as np
 from .. import _validate as v
 from .._validate import FloatArray
 from ..exceptions import (
-    BadMeasurementError,
     InvalidTimeError,
     InvalidValueError,
     ManipQuatError,
@@ -42,7 +41,7 @@ from ..kernels import pose_layout as lay
 from ..kernels.layout import BAD_INPUT, NONFINITE_STATE, OK, RECOVERY_DUE
 from ..paper import pose as pp
 from .engine import DT_MAX, OMEGA_MAX
-from .gate import JUMP_REASONS, MeasurementGate, Reacquirer, refused
+from .gate import JUMP_REASONS, MeasurementGate, Reacquirer, count_rejected, refused
 from .reference import CLOCK_REACQUIRE_AFTER
 from .settings import _bound
 
@@ -226,16 +225,7 @@ class PoseChecks:
                          "samples (%s)", tf, n, reason)  # fmt: skip
             S[lay.REJECTED] = 0.0
             return tuple(arrs), True
-        if self.consecutive_rejected + 1 > gate.max_consecutive:  # raises: counts nothing
-            raise BadMeasurementError(
-                f"{self.consecutive_rejected + 1} measurements in a row rejected (last at t = "
-                f"{tf}: {reason}); the limit is gate.max_consecutive = {gate.max_consecutive}",
-                self.consecutive_rejected + 1,
-                gate.max_consecutive,
-            )
-        self.n_rejected += 1
-        self.consecutive_rejected += 1
-        self.events.append((tf, "rejected", reason))
+        count_rejected(self, tf, reason, gate)
         S[lay.REJECTED] = 1.0
         return (pr[:4].copy(), pr[4:7].copy(), pr[7:10].copy(), pr[10:13].copy()), False
 

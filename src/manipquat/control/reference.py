@@ -39,7 +39,7 @@ from ..frames import Command
 from ..kernels import controller_layout as lay
 from ..paper.laws import LawOutput
 from .engine import DT_MAX
-from .gate import refused
+from .gate import count_rejected, refused
 from .lifecycle import Lifecycle, _check_omega_bound
 from .state import put
 
@@ -362,16 +362,7 @@ class ReferencePath(Lifecycle):
                 1,
                 gate.max_consecutive,
             )
-        if self.consecutive_rejected + 1 > gate.max_consecutive:
-            raise BadMeasurementError(
-                f"{self.consecutive_rejected + 1} measurements in a row rejected (last at t = "
-                f"{tf}: {reason}); the limit is gate.max_consecutive = {gate.max_consecutive}",
-                self.consecutive_rejected + 1,
-                gate.max_consecutive,
-            )
-        self.consecutive_rejected += 1
-        self.n_rejected += 1
-        self.events.append((tf, "rejected", reason))
+        count_rejected(self, tf, reason, gate)
         if self.consecutive_rejected == 1:
             _log.info("measurement rejected at t = %.6g s: %s (holding)", tf, reason)
         return lam_pred, np.array(om_pred), True
