@@ -51,7 +51,7 @@ from ..kernels.solve import PUSHES_LIMIT
 from ..kernels.status import status_error
 from ..robot import posture as _posture
 from ._fast_run import _TO_CONTROLLER, ArmRun, RigidRun, Run
-from .fast_pose import PoseFastLoop, rebuilt
+from .fast_pose import LastKinematics, PoseFastLoop, rebuilt
 from .plants import ManipulatorPlant, RigidBody
 from .result import SimResult, check_step_cap, step_count
 
@@ -84,18 +84,6 @@ def _kernel_runs(controller: OrientationController) -> bool:
     """
     e = controller._engine
     return bool(e.native) and bool(e.P[P_ACTIVE] > 0.5)
-
-
-class _Angular:
-    """The kinematics of a fused step's ``buf``, as ``Manipulator.last_singularity`` reads it."""
-
-    def __init__(self, m: Any, buf: Any) -> None:
-        self._m, self._buf = m, buf
-
-    @property
-    def singularity(self) -> float:
-        """σ_min of the 3 x n angular Jacobian of the last fused step."""
-        return float(self._m._k_singularity(self._buf))
 
 
 class FastLoop:
@@ -155,7 +143,7 @@ class FastLoop:
         self._body = controller.frame == "body"
         self._shape = (n,)
         self._buf = np.empty(manipulator._buf_len)
-        self._kin = _Angular(manipulator, self._buf)
+        self._kin = LastKinematics(manipulator, self._buf)
         self._work = np.zeros(6 + n)  # ω in the law's frame, ε, q̈ (kernels.loop)
         self._ddq = self._work[6:]
         self._done = controller._kernel_done

@@ -37,14 +37,20 @@ _C1 = (8,)  # the strides of a contiguous float64 vector
 _FLOATS = (float, np.float64)  # times the kernel takes as they are (an int: the three calls)
 
 
-class _Kinematics:
-    """The packed kinematics of the last fused step, what ``last_singularity`` reads after it.
+class LastKinematics:
+    """The packed kinematics of a fused loop's last step, what ``last_singularity`` reads.
 
-    ``_buf`` and ``_pose`` as an EndLinkState has them (views of the loop's work array).
+    ``_buf`` (and ``_pose`` for a pose loop) as an EndLinkState has them: views of the loop's
+    own arrays, so they are the last step's without a copy per step.
     """
 
-    def __init__(self, buf: Any, pose: Any) -> None:
-        self._buf, self._pose = buf, pose
+    def __init__(self, m: Any, buf: Any, pose: Any = None) -> None:
+        self._m, self._buf, self._pose = m, buf, pose
+
+    @property
+    def singularity(self) -> float:
+        """σ_min of the 3 x n angular Jacobian of the last step."""
+        return float(self._m._k_singularity(self._buf))
 
 
 def rebuilt(cls: Any, manipulator: Any, controller: Any, backend: str, work: Any) -> Any:
@@ -99,7 +105,7 @@ class PoseFastLoop:
         self._shape = (n,)
         self._work = np.zeros(kp.work_len(n))  # command, q̈, kinematics (kernels.pose_loop)
         self._cmd, self._ddq, self._buf, self._pose = kp.work_parts(self._work, n)
-        self._kin = _Kinematics(self._buf, self._pose)
+        self._kin = LastKinematics(manipulator, self._buf, self._pose)
         self._kernel = guarded(select(kp.pose_control_step, name),
                                kp.TO_CONTROLLER + NONFINITE_STATE)  # fmt: skip
         self._ep: Any = None  # the entry point, built at the first step (the views' types)
