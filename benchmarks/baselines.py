@@ -12,6 +12,50 @@ import numpy as np
 import pinocchio as pin
 
 
+def bare_calls(m: Any, data: Any, nxt: Any, *, classical: bool = False,
+               rnea_at: Any = None) -> Any:  # fmt: skip
+    """The timed function of the bare Pinocchio calls a hand-written loop makes.
+
+    The ratios' denominator, written once: at ``nxt()`` = (q, q̇), FK with q̈ = 0, frame
+    placement, joint Jacobians, the LOCAL frame Jacobian, its velocity and acceleration
+    (spatial; the classical one for the pose loop, ``classical=True``), and ``pin.rnea`` at
+    q̈ = ``rnea_at`` on a Data of its own for the torque step. The variants are built here so
+    that none branches per call.
+    """
+    md, d, fid = m.model, data, m.frame_id
+    z = np.zeros(m.nq)
+    loc = pin.ReferenceFrame.LOCAL
+    fk, place, jacs = pin.forwardKinematics, pin.updateFramePlacement, pin.computeJointJacobians
+    jac, vel = pin.getFrameJacobian, pin.getFrameVelocity
+    acc = pin.getFrameClassicalAcceleration if classical else pin.getFrameAcceleration
+
+    if rnea_at is None:
+
+        def bare() -> None:
+            q, dq = nxt()
+            fk(md, d, q, dq, z)
+            place(md, d, fid)
+            jacs(md, d)
+            jac(md, d, fid, loc)
+            vel(md, d, fid, loc)
+            acc(md, d, fid, loc)
+
+        return bare
+    d2, ddq, rnea = md.createData(), rnea_at, pin.rnea
+
+    def bare_rnea() -> None:
+        q, dq = nxt()
+        fk(md, d, q, dq, z)
+        place(md, d, fid)
+        jacs(md, d)
+        jac(md, d, fid, loc)
+        vel(md, d, fid, loc)
+        acc(md, d, fid, loc)
+        rnea(md, d2, q, dq, ddq)
+
+    return bare_rnea
+
+
 def qmul(p: Any, q: Any) -> Any:
     """Hamilton product of two wxyz quaternions, written the obvious numpy way."""
     return np.array(

@@ -36,8 +36,7 @@ if str(HERE.parent) not in sys.path:
 
 def pose_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -> dict[str, Any]:
     """The pose rows on UR5 (per call, and [steady]: blocks of 50 consecutive calls)."""
-    import pinocchio as pin
-
+    from benchmarks.baselines import bare_calls
     from manipquat import Manipulator, OrientationController
     from manipquat import quaternion as quat
     from manipquat.control.pose import PoseController
@@ -102,18 +101,7 @@ def pose_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -> dict[
         st["tu"] += dt
         cu.update(st["tu"], s0.lam, s0.pos, s0.omega_body, s0.v_body, dt)
 
-    md, d, fid = m.model, m.model.createData(), m.frame_id
-    z = np.zeros(m.nq)
-    loc = pin.ReferenceFrame.LOCAL
-
-    def bare() -> None:
-        q, dq = nxt()
-        pin.forwardKinematics(md, d, q, dq, z)
-        pin.updateFramePlacement(md, d, fid)
-        pin.computeJointJacobians(md, d)
-        pin.getFrameJacobian(md, d, fid, loc)
-        pin.getFrameVelocity(md, d, fid, loc)
-        pin.getFrameClassicalAcceleration(md, d, fid, loc)
+    bare = bare_calls(m, m.model.createData(), nxt, classical=True)
 
     fns = {
         "pose: bare_pinocchio": bare,

@@ -181,18 +181,9 @@ def step_benchmarks(name: str, n: int) -> dict[str, Any]:
         q, dq = nxt()
         m.end_link(q, dq)
 
-    md, d, fid = m.model, m.data, m.frame_id
-    z = np.zeros(m.nq)
-    loc = pin.ReferenceFrame.LOCAL
-
-    def bare_pinocchio() -> None:  # what a user calls: FK + frame Jacobian + velocity + drift
-        q, dq = nxt()
-        pin.forwardKinematics(md, d, q, dq, z)
-        pin.updateFramePlacement(md, d, fid)
-        pin.computeJointJacobians(md, d)
-        pin.getFrameJacobian(md, d, fid, loc)
-        pin.getFrameVelocity(md, d, fid, loc)
-        pin.getFrameAcceleration(md, d, fid, loc)
+    md = m.model
+    # what a user calls: FK + frame Jacobian + velocity + drift
+    bare_pinocchio = baselines.bare_calls(m, m.data, nxt)
 
     d1 = md.createData()
 

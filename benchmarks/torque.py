@@ -33,6 +33,7 @@ def torque_step_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -
     """The computed-torque step on UR5 and the bare Pinocchio calls it needs, side by side."""
     import pinocchio as pin
 
+    from benchmarks.baselines import bare_calls
     from manipquat import Manipulator, OrientationController
     from manipquat.programs import PlaneEulerTurn
     from manipquat.sim.fast import FastLoop
@@ -47,9 +48,8 @@ def torque_step_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -
     qs = [q0 + 1e-3 * rng.standard_normal(m.nq) for _ in range(512)]
     dqs = [dq0 + 1e-3 * rng.standard_normal(m.nq) for _ in range(512)]
     st = {"i": 0, "t": 0.0}
-    md, d, d2, fid = m.model, m.model.createData(), m.model.createData(), m.frame_id
-    z, ddq = np.zeros(m.nq), np.full(m.nq, 0.3)
-    loc = pin.ReferenceFrame.LOCAL
+    md, d, d2 = m.model, m.model.createData(), m.model.createData()
+    ddq = np.full(m.nq, 0.3)
 
     def nxt() -> tuple[Any, Any]:
         i = st["i"] = (st["i"] + 1) & 511
@@ -72,15 +72,7 @@ def torque_step_benchmarks(n: int, interleaved: Callable[..., dict[str, Any]]) -
         st2["t"] += dt
         m.torques(q, dq, loop.step(st2["t"], q, dq, dt))
 
-    def bare() -> None:  # bare_pinocchio's six calls and the RNEA
-        q, dq = nxt()
-        pin.forwardKinematics(md, d, q, dq, z)
-        pin.updateFramePlacement(md, d, fid)
-        pin.computeJointJacobians(md, d)
-        pin.getFrameJacobian(md, d, fid, loc)
-        pin.getFrameVelocity(md, d, fid, loc)
-        pin.getFrameAcceleration(md, d, fid, loc)
-        pin.rnea(md, d2, q, dq, ddq)
+    bare = bare_calls(m, d, nxt, rnea_at=ddq)  # bare_pinocchio's six calls and the RNEA
 
     def torques_only() -> None:
         q, dq = nxt()
